@@ -1,0 +1,38 @@
+"""Benchmarks: `python tools/profile.py snn|terrain|env|train [key=value ...]`.
+
+Each subcommand lives beside the code it measures (`<package>/benchmark.py`, function `main(argv)`),
+so this tool only dispatches. Results print as a table with the device name; record them in
+docs/benchmarks.md.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+SUBCOMMANDS = {
+    "snn": "warp_snn.benchmark",
+    "terrain": "warp_terrain.benchmark",
+    "env": "tasks.benchmark",
+    "train": "tasks.train_benchmark",
+}
+
+
+def main(argv: list[str]) -> int:
+    if not argv or argv[0] in ("-h", "--help"):
+        print(__doc__)
+        print("subcommands:", ", ".join(SUBCOMMANDS))
+        return 0 if argv else 2
+    name, rest = argv[0], argv[1:]
+    if name not in SUBCOMMANDS:
+        print(f"unknown subcommand {name!r}; choose one of {', '.join(SUBCOMMANDS)}", file=sys.stderr)
+        return 2
+    module = importlib.import_module(SUBCOMMANDS[name])
+    return int(module.main(rest) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
