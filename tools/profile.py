@@ -11,7 +11,11 @@ import importlib
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+# This file is named like the stdlib `profile` module (which cProfile imports): take tools/ off the
+# import path so the stdlib module wins, and put the project root on it.
+_TOOLS = os.path.dirname(os.path.abspath(__file__))
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != _TOOLS]
+sys.path.insert(0, os.path.dirname(_TOOLS))
 
 SUBCOMMANDS = {
     "snn": "warp_snn.benchmark",

@@ -1,0 +1,146 @@
+"""PopSAN module: warp backend == torch reference backend, validation, spike records."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from snn_helpers import assert_grads_close, devices, randomised_popsan
+
+import warp_snn
+
+WIDTHS = [(32, 16), (48,), (20, 24, 16)]
+
+
+def _layer_spikes(model) -> list[torch.Tensor]:
+    return [l if isinstance(l, torch.Tensor) else torch.stack(l) for l in model._last_spikes]
+
+
+@pytest.mark.parametrize("device", devices())
+@pytest.mark.parametrize("timesteps", [1, 3, 5])
+@pytest.mark.parametrize("hidden", WIDTHS)
+@pytest.mark.parametrize("batch", [1, 257])
+def test_warp_backend_matches_torch_reference(device, timesteps, hidden, batch):
+    model = randomised_popsan(9, 4, hidden, timesteps, device, seed=timesteps + batch)
+    obs = torch.randn(batch, 9, device=device) * 2.0
+    obs_ref = obs.clone().requires_grad_(True)
+    obs = obs.requires_grad_(True)
+
+    model.backend = "warp"
+    action = model(obs)
+    spikes = _layer_spikes(model)
+    grads_warp = torch.autograd.grad((action * torch.linspace(-1, 1, 4, device=device)).sum(),
+                                     [obs, *model.parameters()])
+    model.backend = "torch"
+    action_ref = model(obs_ref)
+    spikes_ref = _layer_spikes(model)
+    grads_ref = torch.autograd.grad((action_ref * torch.linspace(-1, 1, 4, device=device)).sum(),
+                                    [obs_ref, *model.parameters()])
+
+    for name, s, s_ref in zip(model.layer_names, spikes, spikes_ref):
+        assert torch.equal(s, s_ref), f"spikes of {name} differ"
+    if batch > 1:
+        # at T = 1 the regular encoder fires only where A > 0.999, so check it from T = 3 on
+        checked = zip(model.layer_names, spikes) if timesteps > 1 else zip(model.layer_names[1:], spikes[1:])
+        for name, s in checked:
+            assert 0.02 < s.mean().item() < 0.98, f"{name} fires at a degenerate rate"
+    torch.testing.assert_close(action, action_ref, rtol=0, atol=1e-5)
+    names = ["obs", *(n for n, _ in model.named_parameters())]
+    for name, g, g_ref in zip(names, grads_warp, grads_ref):
+        assert_grads_close(g, g_ref, name)
+
+
+def test_backends_share_state_dict():
+    a = warp_snn.PopSAN(5, 2, hidden_dims=(8,), backend="warp")
+    b = warp_snn.PopSAN(5, 2, hidden_dims=(8,), backend="torch")
+    assert list(a.state_dict()) == list(b.state_dict())
+    b.load_state_dict(a.state_dict())
+    obs = torch.randn(3, 5)
+    torch.testing.assert_close(a(obs), b(obs), rtol=0, atol=1e-6)
+
+
+def test_default_initialisation_follows_the_paper():
+    model = warp_snn.PopSAN(48, 12)
+    assert model.hidden_dims == (512, 256, 128) and model.pop_dim == 10 and model.timesteps == 5
+    torch.testing.assert_close(model.encoder_mean[0], torch.linspace(-5, 5, 10))
+    assert torch.allclose(model.encoder_std, torch.full((48, 10), 0.15**0.5))
+    assert model.layer_sizes == (480, 512, 256, 128, 120)
+    assert model(torch.zeros(2, 48)).shape == (2, 12)
+
+
+def test_tanh_option_bounds_actions():
+    model = randomised_popsan(4, 3, (16,), 3, "cpu", decoder_tanh=True)
+    with torch.no_grad():
+        model.decoder_weight.mul_(50)
+    out = model(torch.randn(64, 4))
+    assert out.abs().max() <= 1.0
+
+
+@pytest.mark.parametrize("backend", ["warp", "torch"])
+def test_bernoulli_mode_is_seed_reproducible(backend):
+    def run(seed):
+        model = randomised_popsan(6, 2, (16,), 5, "cpu", encoding="bernoulli", backend=backend)
+        model.seed = seed
+        model(torch.randn(50, 6, generator=torch.Generator().manual_seed(3)))
+        return model._last_spikes[0]
+
+    assert torch.equal(run(1), run(1))
+    assert not torch.equal(run(1), run(2))
+
+
+def test_spike_counts_and_rates_are_recorded():
+    model = randomised_popsan(6, 2, (16, 8), 4, "cpu")
+    obs = torch.randn(10, 6)
+    model(obs)
+    counts = model.spike_counts()
+    assert list(counts) == ["encoder", "hidden0", "hidden1", "output"]
+    spikes = _layer_spikes(model)
+    for (name, c), s in zip(counts.items(), spikes):
+        assert c.item() == s.sum().item()
+    rates = model.firing_rates()
+    assert rates["hidden1"].item() == pytest.approx(counts["hidden1"].item() / (4 * 10 * 8))
+    model.start_spike_accumulation()
+    model(obs)
+    model(obs[:5])
+    acc = model.accumulated_firing_rates()
+    total_h0 = counts["hidden0"].item() + model.spike_counts()["hidden0"].item()
+    assert acc["hidden0"] == pytest.approx(total_h0 / (15 * 4 * 16))
+
+
+@pytest.mark.parametrize("backend", ["warp", "torch"])
+def test_bad_inputs_raise_clear_errors(backend):
+    model = warp_snn.PopSAN(6, 2, hidden_dims=(8,), backend=backend)
+    with pytest.raises(ValueError, match=r"shape \(batch, 6\)"):
+        model(torch.zeros(3, 5))
+    with pytest.raises(ValueError, match=r"shape \(batch, 6\)"):
+        model(torch.zeros(6))
+    with pytest.raises(ValueError, match="NaN or inf"):
+        model(torch.tensor([[0.0, 1.0, float("nan"), 0.0, 0.0, 0.0]]))
+    with pytest.raises(ValueError, match="NaN or inf"):
+        model(torch.full((2, 6), float("inf")))
+    with pytest.raises(TypeError, match="floating-point"):
+        model(torch.zeros(3, 6, dtype=torch.int64))
+    with pytest.raises(TypeError, match="torch.Tensor"):
+        model([[0.0] * 6])
+    with pytest.raises(ValueError, match="timesteps"):
+        warp_snn.PopSAN(6, 2, timesteps=0)
+    with pytest.raises(ValueError, match="timesteps"):
+        model.timesteps = -1
+    with pytest.raises(ValueError, match="backend"):
+        warp_snn.PopSAN(6, 2, backend="cuda-magic")
+    with pytest.raises(ValueError, match="encoding"):
+        warp_snn.PopSAN(6, 2, encoding="poisson?")
+    with pytest.raises(ValueError, match="hidden_dims"):
+        warp_snn.PopSAN(6, 2, hidden_dims=(0,))
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_mismatched_devices_raise():
+    model = warp_snn.PopSAN(6, 2, hidden_dims=(8,), device="cuda:0")
+    with pytest.raises(ValueError, match="are on cpu but the parameters are on cuda"):
+        model(torch.zeros(3, 6))
+
+
+def test_mismatched_devices_raise_on_meta_tensor():
+    model = warp_snn.PopSAN(6, 2, hidden_dims=(8,))
+    with pytest.raises(ValueError, match="observations are on meta"):
+        model(torch.zeros(3, 6, device="meta"))

@@ -1,0 +1,130 @@
+"""`python tools/profile.py snn`: PopSAN warp backend vs the torch reference loop vs an ELU MLP.
+
+Times forward (inference, no autograd) and forward+backward of a (512, 256, 128) network,
+obs 48 -> 12 actions, for batch 4096 and 32768 and T in {1, 3, 5}. CUDA events on the GPU
+(median of `reps` after `warmup`), perf_counter on the CPU. Options: batch=4096,32768
+timesteps=1,3,5 hidden=512,256,128 reps=30 warmup=5 device=cuda:0 graph=true.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import torch
+from torch import nn
+
+from .popsan import PopSAN
+
+
+def _parse(argv: list[str]) -> dict:
+    opts = {"batch": "4096,32768", "timesteps": "1,3,5", "hidden": "512,256,128", "reps": "30",
+            "warmup": "5", "device": "cuda:0" if torch.cuda.is_available() else "cpu", "graph": "true"}
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if not sep or key not in opts:
+            raise SystemExit(f"profile snn: unknown option {arg!r}; options: {', '.join(opts)}")
+        opts[key] = value
+    return opts
+
+
+def elu_mlp(obs_dim: int, hidden: tuple[int, ...], act_dim: int) -> nn.Sequential:
+    layers, size = [], obs_dim
+    for h in hidden:
+        layers += [nn.Linear(size, h), nn.ELU()]
+        size = h
+    layers.append(nn.Linear(size, act_dim))
+    return nn.Sequential(*layers)
+
+
+def time_call(fn, device: torch.device, reps: int, warmup: int) -> float:
+    """Median seconds per call of `fn`."""
+    for _ in range(warmup):
+        fn()
+    samples = []
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+        for _ in range(reps):
+            start, end = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
+            start.record()
+            fn()
+            end.record()
+            end.synchronize()
+            samples.append(start.elapsed_time(end) / 1e3)
+    else:
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            fn()
+            samples.append(time.perf_counter() - t0)
+    return statistics.median(samples)
+
+
+def graphed_forward(model: nn.Module, obs: torch.Tensor):
+    """Capture `model(obs)` in a CUDA graph (static input buffer); returns a replay function."""
+    static_obs = obs.clone()
+    stream = torch.cuda.Stream()
+    stream.wait_stream(torch.cuda.current_stream())
+    with torch.cuda.stream(stream), torch.no_grad():
+        for _ in range(3):
+            model(static_obs)
+    torch.cuda.current_stream().wait_stream(stream)
+    graph = torch.cuda.CUDAGraph()
+    with torch.cuda.graph(graph), torch.no_grad():
+        model(static_obs)
+    return graph.replay
+
+
+def main(argv: list[str]) -> int:
+    opts = _parse(argv)
+    device = torch.device(opts["device"])
+    hidden = tuple(int(h) for h in opts["hidden"].split(","))
+    reps, warmup = int(opts["reps"]), int(opts["warmup"])
+    use_graph = opts["graph"].lower() in ("1", "true", "yes") and device.type == "cuda"
+    name = torch.cuda.get_device_name(device) if device.type == "cuda" else "CPU"
+    print(f"# PopSAN benchmark on {name} ({device}), torch {torch.__version__}, hidden {hidden}, obs 48 -> 12")
+    print("# median of %d calls after %d warm-up, %s" % (reps, warmup, "CUDA events" if device.type == "cuda"
+                                                         else "perf_counter"))
+    header = (f"{'batch':>6} {'T':>2} | {'fwd warp':>9} {'fwd torch':>9} {'fwd mlp':>8} {'torch/warp':>10}"
+              f" {'warp/mlp':>8}" + (f" {'fwd graph':>9} {'torch/graph':>11}" if use_graph else "")
+              + f" | {'f+b warp':>9} {'f+b torch':>9} {'f+b mlp':>8} {'torch/warp':>10} {'warp/mlp':>8}")
+    print("# times in ms")
+    print(header)
+    torch.manual_seed(0)
+    for batch in (int(b) for b in opts["batch"].split(",")):
+        for timesteps in (int(t) for t in opts["timesteps"].split(",")):
+            snn = PopSAN(48, 12, hidden_dims=hidden, timesteps=timesteps, check_inputs=False, device=device)
+            mlp = elu_mlp(48, hidden, 12).to(device)
+            obs = torch.randn(batch, 48, device=device)
+            weights = torch.randn(batch, 12, device=device)
+
+            def forward(model):
+                def run():
+                    with torch.no_grad():
+                        model(obs)
+                return run
+
+            def forward_backward(model):
+                def run():
+                    model.zero_grad(set_to_none=True)
+                    (model(obs) * weights).sum().backward()
+                return run
+
+            row = {}
+            for label, backend in (("warp", "warp"), ("torch", "torch")):
+                snn.backend = backend
+                row[f"fwd {label}"] = time_call(forward(snn), device, reps, warmup)
+                row[f"fb {label}"] = time_call(forward_backward(snn), device, reps, warmup)
+            row["fwd mlp"] = time_call(forward(mlp), device, reps, warmup)
+            row["fb mlp"] = time_call(forward_backward(mlp), device, reps, warmup)
+            text = (f"{batch:>6} {timesteps:>2} | {row['fwd warp'] * 1e3:>9.3f} {row['fwd torch'] * 1e3:>9.3f}"
+                    f" {row['fwd mlp'] * 1e3:>8.3f} {row['fwd torch'] / row['fwd warp']:>10.2f}"
+                    f" {row['fwd warp'] / row['fwd mlp']:>8.2f}")
+            if use_graph:
+                snn.backend = "warp"
+                replay = graphed_forward(snn, obs)
+                t_graph = time_call(replay, device, reps, warmup)
+                text += f" {t_graph * 1e3:>9.3f} {row['fwd torch'] / t_graph:>11.2f}"
+            text += (f" | {row['fb warp'] * 1e3:>9.3f} {row['fb torch'] * 1e3:>9.3f} {row['fb mlp'] * 1e3:>8.3f}"
+                     f" {row['fb torch'] / row['fb warp']:>10.2f} {row['fb warp'] / row['fb mlp']:>8.2f}")
+            print(text, flush=True)
+    return 0

@@ -1,0 +1,101 @@
+"""Differentiable fused SNN operations: torch autograd Functions over the Warp kernels.
+
+`pop_encode` and `lif_multistep` are the fast path of `PopSAN(backend="warp")`. The plain
+PyTorch per-timestep reference they must match lives in `warp_snn.reference`.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from . import encoder_kernels as ek
+from . import lif_kernels as lk
+from .params import LIFParams
+from .warp_interop import as_warp, launch
+
+
+class _PopEncode(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, obs, mean, std, timesteps: int, threshold: float, bernoulli_seed):
+        obs = obs.contiguous()
+        mean = mean.contiguous()
+        std = std.contiguous()
+        batch, obs_dim = obs.shape
+        pop = mean.shape[1]
+        n = obs_dim * pop
+        stimulation = torch.empty(batch, n, device=obs.device, dtype=obs.dtype)
+        spikes = torch.empty(timesteps, batch, n, device=obs.device, dtype=obs.dtype)
+        dim = (batch, obs_dim, pop)
+        if bernoulli_seed is None:
+            inputs = [as_warp(obs), as_warp(mean), as_warp(std), timesteps, threshold,
+                      as_warp(stimulation), as_warp(spikes)]
+            launch(ek.pop_encode_deterministic_forward, dim, inputs, obs.device)
+            ctx.carry = 1.0 - threshold
+        else:
+            inputs = [as_warp(obs), as_warp(mean), as_warp(std), timesteps, int(bernoulli_seed),
+                      as_warp(stimulation), as_warp(spikes)]
+            launch(ek.pop_encode_bernoulli_forward, dim, inputs, obs.device)
+            ctx.carry = 0.0
+        ctx.save_for_backward(obs, mean, std, stimulation)
+        ctx.timesteps = timesteps
+        ctx.mark_non_differentiable(stimulation)
+        return spikes, stimulation
+
+    @staticmethod
+    def backward(ctx, grad_spikes, _grad_stimulation):
+        obs, mean, std, stimulation = ctx.saved_tensors
+        batch, obs_dim = obs.shape
+        pop = mean.shape[1]
+        grad_spikes = grad_spikes.contiguous()
+        grad_mean_terms = torch.empty(batch, obs_dim, pop, device=obs.device, dtype=obs.dtype)
+        grad_std_terms = torch.empty_like(grad_mean_terms)
+        inputs = [as_warp(obs), as_warp(mean), as_warp(std), as_warp(stimulation), as_warp(grad_spikes),
+                  ctx.timesteps, ctx.carry, as_warp(grad_mean_terms), as_warp(grad_std_terms)]
+        launch(ek.pop_encode_backward, (batch, obs_dim, pop), inputs, obs.device)
+        grad_obs = -grad_mean_terms.sum(dim=2) if ctx.needs_input_grad[0] else None
+        grad_mean = grad_mean_terms.sum(dim=0) if ctx.needs_input_grad[1] else None
+        grad_std = grad_std_terms.sum(dim=0) if ctx.needs_input_grad[2] else None
+        return grad_obs, grad_mean, grad_std, None, None, None
+
+
+def pop_encode(obs: torch.Tensor, mean: torch.Tensor, std: torch.Tensor, timesteps: int,
+               threshold: float = 0.999, bernoulli_seed: int | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Population-code `obs` (B, D) into spikes (T, B, D * P); also returns the stimulation A (B, D * P).
+
+    `bernoulli_seed=None` gives the deterministic regular encoder, an int the seeded Bernoulli one.
+    """
+    return _PopEncode.apply(obs, mean, std, timesteps, threshold, bernoulli_seed)
+
+
+class _LIFMultistep(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, synaptic_input, params: LIFParams):
+        x = synaptic_input.contiguous()
+        timesteps = x.shape[0]
+        x2 = x.view(timesteps, -1)
+        spikes = torch.empty_like(x2)
+        voltage = torch.empty_like(x2)
+        inputs = [as_warp(x2), timesteps, params.current_decay, params.voltage_decay, params.threshold,
+                  as_warp(spikes), as_warp(voltage)]
+        launch(lk.lif_multistep_forward, x2.shape[1], inputs, x.device)
+        ctx.save_for_backward(voltage)
+        ctx.params = params
+        ctx.shape = x.shape
+        return spikes.view(x.shape)
+
+    @staticmethod
+    def backward(ctx, grad_spikes):
+        (voltage,) = ctx.saved_tensors
+        p = ctx.params
+        timesteps = voltage.shape[0]
+        g = grad_spikes.contiguous().view(timesteps, -1)
+        grad_input = torch.empty_like(g)
+        inputs = [as_warp(g), as_warp(voltage), timesteps, p.current_decay, p.voltage_decay, p.threshold,
+                  p.surrogate_half_width, as_warp(grad_input)]
+        launch(lk.lif_multistep_backward, g.shape[1], inputs, g.device)
+        return grad_input.view(ctx.shape), None
+
+
+def lif_multistep(synaptic_input: torch.Tensor, params: LIFParams = LIFParams()) -> torch.Tensor:
+    """Run the LIF recurrence over all T at once: input currents (T, ..., N) -> spikes of the same shape."""
+    return _LIFMultistep.apply(synaptic_input, params)

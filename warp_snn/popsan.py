@@ -1,0 +1,223 @@
+"""PopSAN: the population-coded spiking actor (Gaussian encoder, current-based LIF MLP, rate decoder).
+
+`backend="warp"` runs the fused Warp kernels (all T timesteps per launch, synaptic products of all
+T x B rows in one matrix product); `backend="torch"` runs the plain per-timestep reference loop.
+Both use the same parameters and `state_dict`, and compute the same function.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from . import functional as F
+from .params import EncoderParams, LIFParams
+from .reference import pop_encode_reference, spiking_mlp_reference
+
+BACKENDS = ("warp", "torch")
+ENCODINGS = ("deterministic", "bernoulli")
+
+
+class PopSAN(nn.Module):
+    """Spiking actor: observation (B, obs_dim) -> action mean (B, act_dim).
+
+    Parameters: `encoder_mean`, `encoder_std` (obs_dim, pop_dim), `synapses` (one nn.Linear per
+    hidden layer plus the output population of act_dim * pop_dim neurons), `decoder_weight`
+    (act_dim, pop_dim), `decoder_bias` (act_dim). After each forward, `spike_counts()` and
+    `firing_rates()` report the spikes of every layer (encoder, hidden..., output).
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden_dims: Sequence[int] = (512, 256, 128),
+        pop_dim: int = 10,
+        timesteps: int = 5,
+        mean_range: tuple[float, float] = (-5.0, 5.0),
+        std_init: float = math.sqrt(0.15),
+        encoding: str = "deterministic",
+        lif: LIFParams = LIFParams(),
+        encoder: EncoderParams = EncoderParams(),
+        decoder_tanh: bool = False,
+        backend: str = "warp",
+        check_inputs: bool = True,
+        seed: int = 0,
+        device: torch.device | str | None = None,
+    ):
+        super().__init__()
+        for name, value in (("obs_dim", obs_dim), ("act_dim", act_dim), ("pop_dim", pop_dim)):
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"PopSAN: {name} must be a positive int, got {value!r}")
+        if any((not isinstance(h, int)) or h < 1 for h in hidden_dims):
+            raise ValueError(f"PopSAN: hidden_dims must be positive ints, got {tuple(hidden_dims)}")
+        if mean_range[0] >= mean_range[1]:
+            raise ValueError(f"PopSAN: mean_range must be increasing, got {mean_range}")
+        if std_init <= 0:
+            raise ValueError(f"PopSAN: std_init must be > 0, got {std_init}")
+        if encoding not in ENCODINGS:
+            raise ValueError(f"PopSAN: encoding must be one of {ENCODINGS}, got {encoding!r}")
+        self.obs_dim, self.act_dim, self.pop_dim = obs_dim, act_dim, pop_dim
+        self.hidden_dims = tuple(hidden_dims)
+        self.timesteps = timesteps
+        self.backend = backend
+        self.encoding = encoding
+        self.lif = lif
+        self.encoder_params = encoder
+        self.decoder_tanh = decoder_tanh
+        self.check_inputs = check_inputs
+        self.seed = int(seed)
+        self._calls = 0
+        self._generator: torch.Generator | None = None
+
+        means = torch.linspace(mean_range[0], mean_range[1], pop_dim).repeat(obs_dim, 1)
+        self.encoder_mean = nn.Parameter(means)
+        self.encoder_std = nn.Parameter(torch.full((obs_dim, pop_dim), float(std_init)))
+        sizes = (obs_dim * pop_dim, *self.hidden_dims, act_dim * pop_dim)
+        self.synapses = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
+        bound = 1.0 / math.sqrt(pop_dim)  # grouped-conv default init of the PopSAN decoder
+        self.decoder_weight = nn.Parameter(torch.empty(act_dim, pop_dim).uniform_(-bound, bound))
+        self.decoder_bias = nn.Parameter(torch.empty(act_dim).uniform_(-bound, bound))
+        self.layer_names = ("encoder", *(f"hidden{i}" for i in range(len(self.hidden_dims))), "output")
+        self._last_spikes: list = []
+        self._accumulated: list[torch.Tensor] | None = None
+        self._accumulated_samples = 0
+        if device is not None:
+            self.to(device)
+
+    # ----------------------------------------------------------------------------------------
+    @property
+    def timesteps(self) -> int:
+        return self._timesteps
+
+    @timesteps.setter
+    def timesteps(self, value: int) -> None:
+        if not isinstance(value, int) or value < 1:
+            raise ValueError(f"PopSAN: timesteps must be an int >= 1, got {value!r}")
+        self._timesteps = value
+
+    @property
+    def backend(self) -> str:
+        return self._backend
+
+    @backend.setter
+    def backend(self, value: str) -> None:
+        if value not in BACKENDS:
+            raise ValueError(f"PopSAN: backend must be one of {BACKENDS}, got {value!r}")
+        self._backend = value
+
+    @property
+    def layer_sizes(self) -> tuple[int, ...]:
+        """Neurons per spiking layer: encoder population, hidden layers, output population."""
+        return (self.obs_dim * self.pop_dim, *self.hidden_dims, self.act_dim * self.pop_dim)
+
+    # ----------------------------------------------------------------------------------------
+    def _validate(self, obs) -> torch.Tensor:
+        if not isinstance(obs, torch.Tensor):
+            raise TypeError(f"PopSAN expects a torch.Tensor of observations, got {type(obs).__name__}")
+        if not obs.is_floating_point():
+            raise TypeError(f"PopSAN expects floating-point observations, got dtype {obs.dtype}")
+        if obs.dim() != 2 or obs.shape[1] != self.obs_dim:
+            raise ValueError(
+                f"PopSAN expects observations of shape (batch, {self.obs_dim}), got {tuple(obs.shape)}"
+            )
+        param_device = self.encoder_mean.device
+        if obs.device != param_device:
+            raise ValueError(f"PopSAN: observations are on {obs.device} but the parameters are on {param_device}")
+        if self.check_inputs and not bool(torch.isfinite(obs).all()):
+            raise ValueError("PopSAN: observations contain NaN or inf")
+        return obs.to(self.encoder_mean.dtype)
+
+    def _bernoulli_seed(self) -> int:
+        self._calls += 1
+        return (self.seed * 1_000_003 + self._calls) & 0x7FFFFFFF
+
+    def _torch_generator(self) -> torch.Generator:
+        device = self.encoder_mean.device
+        if self._generator is None or self._generator.device != device:
+            self._generator = torch.Generator(device=device)
+            self._generator.manual_seed(self.seed)
+        return self._generator
+
+    def _forward_warp(self, obs: torch.Tensor) -> list[torch.Tensor]:
+        seed = self._bernoulli_seed() if self.encoding == "bernoulli" else None
+        spikes, _ = F.pop_encode(obs, self.encoder_mean, self.encoder_std, self.timesteps,
+                                 self.encoder_params.threshold, seed)
+        layers = [spikes]
+        rows = self.timesteps * obs.shape[0]
+        for synapse in self.synapses:
+            x = torch.addmm(synapse.bias, layers[-1].view(rows, -1), synapse.weight.t())
+            layers.append(F.lif_multistep(x.view(self.timesteps, obs.shape[0], -1), self.lif))
+        return layers
+
+    def _forward_torch(self, obs: torch.Tensor) -> list:
+        generator = self._torch_generator() if self.encoding == "bernoulli" else None
+        spikes = pop_encode_reference(obs, self.encoder_mean, self.encoder_std, self.timesteps,
+                                      self.encoder_params.threshold, generator)
+        per_layer = spiking_mlp_reference(spikes, self.synapses, self.lif)
+        return [spikes, *per_layer]
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        obs = self._validate(obs)
+        if self.backend == "warp":
+            layers = self._forward_warp(obs)
+            rates = layers[-1].mean(dim=0)
+        else:
+            layers = self._forward_torch(obs)
+            rates = sum(layers[-1]) / self.timesteps
+        self._record(layers)
+        rates = rates.view(obs.shape[0], self.act_dim, self.pop_dim)
+        action = (rates * self.decoder_weight).sum(dim=-1) + self.decoder_bias
+        return torch.tanh(action) if self.decoder_tanh else action
+
+    # ----------------------------------------------------------------------------------------
+    def _record(self, layers) -> None:
+        self._last_spikes = layers
+        if self._accumulated is not None:
+            counts = self._layer_counts(layers)
+            self._accumulated = [a + c for a, c in zip(self._accumulated, counts)]
+            self._accumulated_samples += self._batch_of(layers)
+
+    @staticmethod
+    def _batch_of(layers) -> int:
+        first = layers[0]
+        return int(first.shape[1]) if isinstance(first, torch.Tensor) else int(first[0].shape[0])
+
+    @staticmethod
+    def _layer_counts(layers) -> list[torch.Tensor]:
+        return [(l.detach().sum() if isinstance(l, torch.Tensor) else sum(s.detach().sum() for s in l))
+                for l in layers]
+
+    def spike_counts(self) -> dict[str, torch.Tensor]:
+        """Total spikes of each layer in the last forward (0-dim device tensors, no host sync)."""
+        if not self._last_spikes:
+            raise RuntimeError("PopSAN.spike_counts: no forward has run yet")
+        return dict(zip(self.layer_names, self._layer_counts(self._last_spikes)))
+
+    def firing_rates(self) -> dict[str, torch.Tensor]:
+        """Mean spikes per neuron per timestep of each layer in the last forward."""
+        batch = self._batch_of(self._last_spikes) if self._last_spikes else 0
+        counts = self.spike_counts()
+        return {name: counts[name] / (self.timesteps * batch * size)
+                for name, size in zip(self.layer_names, self.layer_sizes)}
+
+    def start_spike_accumulation(self) -> None:
+        """Sum spike counts over every following forward (for energy estimates over a rollout)."""
+        device = self.encoder_mean.device
+        self._accumulated = [torch.zeros((), device=device) for _ in self.layer_names]
+        self._accumulated_samples = 0
+
+    def accumulated_firing_rates(self) -> dict[str, float]:
+        if self._accumulated is None or self._accumulated_samples == 0:
+            raise RuntimeError("PopSAN: call start_spike_accumulation() and run a forward first")
+        n = self._accumulated_samples * self.timesteps
+        return {name: float(c) / (n * size)
+                for name, c, size in zip(self.layer_names, self._accumulated, self.layer_sizes)}
+
+    def extra_repr(self) -> str:
+        return (f"obs_dim={self.obs_dim}, act_dim={self.act_dim}, hidden_dims={self.hidden_dims}, "
+                f"pop_dim={self.pop_dim}, timesteps={self.timesteps}, encoding={self.encoding!r}, "
+                f"backend={self.backend!r}")
