@@ -144,3 +144,36 @@ def test_mismatched_devices_raise_on_meta_tensor():
     model = warp_snn.PopSAN(6, 2, hidden_dims=(8,))
     with pytest.raises(ValueError, match="observations are on meta"):
         model(torch.zeros(3, 6, device="meta"))
+
+
+def test_inference_export_matches_module_and_scripts():
+    from warp_snn.export import PopSANInference
+
+    model = randomised_popsan(7, 3, (24, 12), 5, "cpu")
+    obs = torch.randn(64, 7) * 2
+    with torch.no_grad():
+        expected = model(obs)
+        exported = PopSANInference(model)
+        torch.testing.assert_close(exported(obs), expected, rtol=0, atol=1e-6)
+        scripted = torch.jit.script(exported)
+        torch.testing.assert_close(scripted(obs), expected, rtol=0, atol=1e-6)
+
+
+def test_rsl_rl_actor_model_samples_and_exports():
+    from tensordict import TensorDict
+
+    from warp_snn.rsl_rl_actor import PopSANActorModel
+
+    obs = TensorDict({"policy": torch.randn(16, 9)}, batch_size=[16])
+    actor = PopSANActorModel(obs, {"actor": ["policy"]}, "actor", 4, hidden_dims=(16, 8), timesteps=3,
+                             distribution_cfg={"class_name": "GaussianDistribution", "init_std": 1.0})
+    mean = actor(obs)
+    sample = actor(obs, stochastic_output=True)
+    assert mean.shape == sample.shape == (16, 4)
+    assert not torch.equal(mean, sample)
+    log_prob = actor.get_output_log_prob(sample)
+    assert log_prob.shape == (16,)
+    log_prob.sum().backward()
+    assert actor.popsan.encoder_mean.grad is not None
+    jit = torch.jit.script(actor.as_jit())
+    torch.testing.assert_close(jit(obs["policy"]), mean.detach(), rtol=0, atol=1e-6)

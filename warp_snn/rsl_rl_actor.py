@@ -1,0 +1,97 @@
+"""rsl-rl 5.5 model with a PopSAN as its mean network: the spiking actor of the paper's PPO.
+
+Use it in a runner config as `"actor": {"class_name": "warp_snn.rsl_rl_actor:PopSANActorModel", ...}`.
+It is an `MLPModel` whose `mlp` is a `PopSAN`; observation grouping, normalisation, the Gaussian
+action distribution with its learnable std, and the PPO bookkeeping are rsl-rl's own.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import torch
+from rsl_rl.models import MLPModel
+from rsl_rl.modules import EmpiricalNormalization
+from rsl_rl.utils import resolve_class
+from tensordict import TensorDict
+from torch import nn
+
+from .export import PopSANInference
+from .popsan import PopSAN
+
+
+class PopSANActorModel(MLPModel):
+    def __init__(
+        self,
+        obs: TensorDict,
+        obs_groups: dict[str, list[str]],
+        obs_set: str,
+        output_dim: int,
+        hidden_dims: tuple[int, ...] | list[int] = (512, 256, 128),
+        pop_dim: int = 10,
+        timesteps: int = 5,
+        mean_range: tuple[float, float] | list[float] = (-5.0, 5.0),
+        std_init: float = math.sqrt(0.15),
+        encoding: str = "deterministic",
+        decoder_tanh: bool = False,
+        backend: str = "warp",
+        obs_normalization: bool = False,
+        distribution_cfg: dict | None = None,
+        activation: str | None = None,  # accepted for config symmetry with MLPModel; a PopSAN has none
+    ) -> None:
+        nn.Module.__init__(self)
+        self.obs_groups, self.obs_dim = self._get_obs_dim(obs, obs_groups, obs_set)
+        self.obs_normalization = obs_normalization
+        self.obs_normalizer = EmpiricalNormalization(self.obs_dim) if obs_normalization else nn.Identity()
+        if distribution_cfg is not None:
+            dist_class, dist_cfg = resolve_class(distribution_cfg)
+            self.distribution = dist_class(output_dim, **dist_cfg)
+            out_dim = self.distribution.input_dim
+        else:
+            self.distribution = None
+            out_dim = output_dim
+        self.mlp = PopSAN(self.obs_dim, out_dim, hidden_dims=tuple(hidden_dims), pop_dim=pop_dim,
+                          timesteps=timesteps, mean_range=tuple(mean_range), std_init=std_init,
+                          encoding=encoding, decoder_tanh=decoder_tanh, backend=backend,
+                          check_inputs=False)
+
+    @property
+    def popsan(self) -> PopSAN:
+        return self.mlp
+
+    def as_jit(self) -> nn.Module:
+        return _ExportedPopSANModel(self)
+
+    def as_onnx(self, verbose: bool) -> nn.Module:
+        return _ExportedPopSANModel(self)
+
+
+class _ExportedPopSANModel(nn.Module):
+    """Normaliser + plain-torch PopSAN: deterministic actions from concatenated observations."""
+
+    is_recurrent: bool = False
+
+    def __init__(self, model: PopSANActorModel) -> None:
+        super().__init__()
+        self.obs_normalizer = copy.deepcopy(model.obs_normalizer)
+        self.policy = PopSANInference(model.popsan)
+        self.input_size = model.obs_dim
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.policy(self.obs_normalizer(x))
+
+    @torch.jit.export
+    def reset(self) -> None:
+        pass
+
+    def get_dummy_inputs(self) -> tuple[torch.Tensor]:
+        return (torch.zeros(1, self.input_size),)
+
+    @property
+    def input_names(self) -> list[str]:
+        return ["obs"]
+
+    @property
+    def output_names(self) -> list[str]:
+        return ["actions"]
