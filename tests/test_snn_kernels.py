@@ -120,3 +120,20 @@ def test_bernoulli_encoder_rate_seed_and_gradient(device):
     z = obs[0, 0].item()
     d_a_d_mu = a * z  # dA/dmu = A (o - mu) / sigma^2
     assert mean.grad.item() == pytest.approx(50 * 4000 * d_a_d_mu, rel=1e-4)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="the TF32 split runs on CUDA only")
+def test_tf32_split_synapse_has_fp32_accuracy():
+    from warp_snn.synapse import spike_linear
+
+    torch.manual_seed(0)
+    spikes = (torch.rand(4096, 480, device="cuda") < 0.2).float().requires_grad_(True)
+    weight = (torch.randn(512, 480, device="cuda") * 0.05).requires_grad_(True)
+    bias = torch.randn(512, device="cuda").requires_grad_(True)
+    out = spike_linear(spikes, weight, bias, tf32_split=True)
+    exact = torch.addmm(bias.double(), spikes.double(), weight.double().t())
+    assert (out.double() - exact).abs().max() < 1e-5
+    g = torch.randn_like(out)
+    gs, gw, gb = torch.autograd.grad((out * g).sum(), [spikes, weight, bias])
+    assert_grads_close(gs.double(), g.double() @ weight.double(), "dL/ds", rtol=1e-5)
+    assert_grads_close(gw.double(), g.double().t() @ spikes.double(), "dL/dW", rtol=1e-5)

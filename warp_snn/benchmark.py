@@ -84,11 +84,13 @@ def main(argv: list[str]) -> int:
     print(f"# PopSAN benchmark on {name} ({device}), torch {torch.__version__}, hidden {hidden}, obs 48 -> 12")
     print("# median of %d calls after %d warm-up, %s" % (reps, warmup, "CUDA events" if device.type == "cuda"
                                                          else "perf_counter"))
-    header = (f"{'batch':>6} {'T':>2} | {'fwd warp':>9} {'fwd torch':>9} {'fwd mlp':>8} {'torch/warp':>10}"
-              f" {'warp/mlp':>8}" + (f" {'fwd graph':>9} {'torch/graph':>11}" if use_graph else "")
-              + f" | {'f+b warp':>9} {'f+b torch':>9} {'f+b mlp':>8} {'torch/warp':>10} {'warp/mlp':>8}")
-    print("# times in ms")
-    print(header)
+    print("# times in ms; 'warp' = fused kernels + TF32-split synapse products (fp32 accuracy),"
+          " 'warp32' = fused kernels + plain fp32 cuBLAS, 'graph' = warp forward replayed from a CUDA graph")
+    cols = ["fwd warp", "fwd warp32"] + (["fwd graph"] if use_graph else []) + ["fwd torch", "fwd mlp",
+            "fb warp", "fb warp32", "fb torch", "fb mlp"]
+    ratios = ["fwd torch/warp"] + (["fwd torch/graph"] if use_graph else []) + ["fwd warp/mlp",
+              "fb torch/warp", "fb warp/mlp"]
+    print(f"{'batch':>6} {'T':>2} " + " ".join(f"{c:>10}" for c in cols) + " | " + " ".join(f"{r:>15}" for r in ratios))
     torch.manual_seed(0)
     for batch in (int(b) for b in opts["batch"].split(",")):
         for timesteps in (int(t) for t in opts["timesteps"].split(",")):
@@ -109,22 +111,21 @@ def main(argv: list[str]) -> int:
                     (model(obs) * weights).sum().backward()
                 return run
 
-            row = {}
-            for label, backend in (("warp", "warp"), ("torch", "torch")):
-                snn.backend = backend
-                row[f"fwd {label}"] = time_call(forward(snn), device, reps, warmup)
-                row[f"fb {label}"] = time_call(forward_backward(snn), device, reps, warmup)
-            row["fwd mlp"] = time_call(forward(mlp), device, reps, warmup)
-            row["fb mlp"] = time_call(forward_backward(mlp), device, reps, warmup)
-            text = (f"{batch:>6} {timesteps:>2} | {row['fwd warp'] * 1e3:>9.3f} {row['fwd torch'] * 1e3:>9.3f}"
-                    f" {row['fwd mlp'] * 1e3:>8.3f} {row['fwd torch'] / row['fwd warp']:>10.2f}"
-                    f" {row['fwd warp'] / row['fwd mlp']:>8.2f}")
+            t = {}
+            for label, backend, split in (("warp", "warp", True), ("warp32", "warp", False),
+                                          ("torch", "torch", False)):
+                snn.backend, snn.tf32_split = backend, split
+                t[f"fwd {label}"] = time_call(forward(snn), device, reps, warmup)
+                t[f"fb {label}"] = time_call(forward_backward(snn), device, reps, warmup)
+            t["fwd mlp"] = time_call(forward(mlp), device, reps, warmup)
+            t["fb mlp"] = time_call(forward_backward(mlp), device, reps, warmup)
             if use_graph:
-                snn.backend = "warp"
-                replay = graphed_forward(snn, obs)
-                t_graph = time_call(replay, device, reps, warmup)
-                text += f" {t_graph * 1e3:>9.3f} {row['fwd torch'] / t_graph:>11.2f}"
-            text += (f" | {row['fb warp'] * 1e3:>9.3f} {row['fb torch'] * 1e3:>9.3f} {row['fb mlp'] * 1e3:>8.3f}"
-                     f" {row['fb torch'] / row['fb warp']:>10.2f} {row['fb warp'] / row['fb mlp']:>8.2f}")
-            print(text, flush=True)
+                snn.backend, snn.tf32_split = "warp", True
+                t["fwd graph"] = time_call(graphed_forward(snn, obs), device, reps, warmup)
+            r = {"fwd torch/warp": t["fwd torch"] / t["fwd warp"], "fwd warp/mlp": t["fwd warp"] / t["fwd mlp"],
+                 "fb torch/warp": t["fb torch"] / t["fb warp"], "fb warp/mlp": t["fb warp"] / t["fb mlp"]}
+            if use_graph:
+                r["fwd torch/graph"] = t["fwd torch"] / t["fwd graph"]
+            print(f"{batch:>6} {timesteps:>2} " + " ".join(f"{t[c] * 1e3:>10.3f}" for c in cols) + " | "
+                  + " ".join(f"{r[k]:>15.2f}" for k in ratios), flush=True)
     return 0

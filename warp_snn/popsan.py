@@ -16,6 +16,7 @@ from torch import nn
 from . import functional as F
 from .params import EncoderParams, LIFParams
 from .reference import pop_encode_reference, spiking_mlp_reference
+from .synapse import spike_linear
 
 BACKENDS = ("warp", "torch")
 ENCODINGS = ("deterministic", "bernoulli")
@@ -45,6 +46,7 @@ class PopSAN(nn.Module):
         decoder_tanh: bool = False,
         backend: str = "warp",
         check_inputs: bool = True,
+        tf32_split: bool = True,
         seed: int = 0,
         device: torch.device | str | None = None,
     ):
@@ -69,6 +71,7 @@ class PopSAN(nn.Module):
         self.encoder_params = encoder
         self.decoder_tanh = decoder_tanh
         self.check_inputs = check_inputs
+        self.tf32_split = tf32_split
         self.seed = int(seed)
         self._calls = 0
         self._generator: torch.Generator | None = None
@@ -149,7 +152,7 @@ class PopSAN(nn.Module):
         layers = [spikes]
         rows = self.timesteps * obs.shape[0]
         for synapse in self.synapses:
-            x = torch.addmm(synapse.bias, layers[-1].view(rows, -1), synapse.weight.t())
+            x = spike_linear(layers[-1].view(rows, -1), synapse.weight, synapse.bias, self.tf32_split)
             layers.append(F.lif_multistep(x.view(self.timesteps, obs.shape[0], -1), self.lif))
         return layers
 
