@@ -77,8 +77,9 @@ class TerrainCfg:
 
     # slopes: slope = slope_max * d (rise over run)
     slope_max: float = 0.4
-    # rough slope: uniform noise in [-range, range] with `rough_noise_step` resolution,
-    # drawn on a `rough_noise_downsample` grid and bilinearly interpolated
+    # rough slope: uniform noise in [-range, range] with `rough_noise_step` resolution, drawn on a
+    # `rough_noise_downsample` grid (rounded to whole samples), bilinearly interpolated and rounded
+    # to the vertical scale
     rough_noise_range: float = 0.05
     rough_noise_step: float = 0.005
     rough_noise_downsample: float = 0.2
@@ -107,7 +108,7 @@ class TerrainCfg:
     fractal_gain: float = 0.5
     fractal_frequency: float = 0.5  # cycles per metre of the first octave
     fractal_amplitude_min: float = 0.02
-    fractal_amplitude_gain: float = 0.2
+    fractal_amplitude_gain: float = 0.3
     # wave: h = A/2 (sin(2 pi n u / L) + sin(2 pi n v / W)), A = min + gain * d
     wave_num_waves: int = 2
     wave_amplitude_min: float = 0.05
@@ -148,10 +149,17 @@ class TerrainCfg:
                 raise ValueError(f"TerrainCfg.{name} must be >= 0, got {value!r}")
         if self.obstacle_max_size < self.obstacle_min_size:
             raise ValueError("TerrainCfg.obstacle_max_size must be >= obstacle_min_size")
-        if self.obstacle_max_size > min(self.tile_length, self.tile_width):
-            raise ValueError("TerrainCfg.obstacle_max_size must fit in a tile (<= tile_length and tile_width)")
-        for name in ("platform_size", "stones_platform_size", "pit_platform_size"):
-            if getattr(self, name) > min(self.tile_length, self.tile_width):
+        # sizes that must fit in a tile, checked only where a type that uses them is present
+        used = {n for n, w in self.proportions.items() if isinstance(w, (int, float)) and w > 0} if isinstance(
+            self.proportions, dict) else set()  # fmt: skip
+        fits = {
+            "obstacle_max_size": {"discrete"},
+            "platform_size": {"slope_up", "slope_down", "rough_slope", "stairs_up", "stairs_down", "discrete", "gap"},
+            "stones_platform_size": {"stepping_stones"},
+            "pit_platform_size": {"pit"},
+        }
+        for name, users in fits.items():
+            if used & users and getattr(self, name) > min(self.tile_length, self.tile_width):
                 raise ValueError(f"TerrainCfg.{name} must fit in a tile (<= tile_length and tile_width)")
         if self.mesh_type == "heightfield":
             for name in ("tile_length", "tile_width"):
@@ -209,3 +217,49 @@ def column_types(cfg: TerrainCfg) -> list[str]:
         k = next((i for i, c in enumerate(cumulative) if choice < c), len(names) - 1)
         types.append(names[k])
     return types
+
+
+def _parse_value(name: str, text: str, current):
+    if isinstance(current, bool):
+        if text.lower() in ("1", "true", "yes", "on"):
+            return True
+        if text.lower() in ("0", "false", "no", "off"):
+            return False
+        raise ValueError(f"TerrainCfg.{name}: expected a boolean, got {text!r}")
+    if isinstance(current, int):
+        return int(text)
+    if isinstance(current, float):
+        return float(text)
+    if isinstance(current, tuple):
+        return tuple(float(v) for v in text.split(",") if v)
+    if isinstance(current, dict):  # proportions=stairs_up:0.5,fractal:0.5
+        out = {}
+        for item in text.split(","):
+            if not item:
+                continue
+            key, sep, weight = item.partition(":")
+            out[key] = float(weight) if sep else 1.0
+        return out
+    return text
+
+
+def cfg_from_overrides(items: list[str], base: TerrainCfg | None = None, extras: tuple[str, ...] = ()):
+    """Build a TerrainCfg from `key=value` strings (e.g. from a command line).
+
+    Keys in `extras` (e.g. "device") are returned separately as strings; any other key must be a
+    TerrainCfg field. Returns (cfg, extra_values).
+    """
+    base = base if base is not None else TerrainCfg()
+    names = {f.name for f in dataclasses.fields(TerrainCfg)}
+    changes, extra_values = {}, {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise ValueError(f"expected key=value, got {item!r}")
+        if key in extras:
+            extra_values[key] = text
+        elif key in names:
+            changes[key] = _parse_value(key, text, getattr(base, key))
+        else:
+            raise ValueError(f"unknown option {key!r}; TerrainCfg fields: {sorted(names)}; others: {list(extras)}")
+    return dataclasses.replace(base, **changes), extra_values

@@ -1,0 +1,93 @@
+"""Newton integration: boxes dropped on the heightfield come to rest at the terrain's height (SolverMuJoCo)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import warp as wp
+
+import newton
+from warp_terrain import HeightScanner, Terrain, TerrainCfg, add_plane_to_builder, add_terrain_to_builder
+from warp_terrain.newton_shape import terrain_heightfield
+
+wp.config.quiet = True
+HALF = 0.1  # box half size [m]
+
+
+@pytest.fixture(scope="module")
+def terrain() -> Terrain:
+    # row 0 / row 1 = d 0 / 0.5; column 0 slope (centre high), column 1 stairs (centre high)
+    cfg = TerrainCfg(num_rows=2, num_cols=2, tile_length=4.0, tile_width=4.0, border=0.3, platform_size=1.0,
+                     proportions={"stairs_down": 1.0, "slope_down": 1.0})  # fmt: skip
+    return Terrain(cfg, device="cpu")
+
+
+def simulate(builder_fn, starts, steps=400, dt=0.004, use_mujoco_cpu=True, device="cpu"):
+    builder = newton.ModelBuilder()
+    builder_fn(builder)
+    for x, y, z in starts:
+        body = builder.add_body(xform=wp.transform(wp.vec3(x, y, z), wp.quat_identity()))
+        builder.add_shape_box(body, hx=HALF, hy=HALF, hz=HALF)
+    model = builder.finalize(device=device)
+    solver = newton.solvers.SolverMuJoCo(model, use_mujoco_cpu=use_mujoco_cpu)
+    s0, s1, control = model.state(), model.state(), model.control()
+    for _ in range(steps):
+        s0.clear_forces()
+        solver.step(s0, s1, control, None, dt)
+        s0, s1 = s1, s0
+    return s0.body_q.numpy(), s0.body_qd.numpy()
+
+
+def test_heightfield_shape_layout(terrain):
+    assert terrain.tile_types == ["slope_down", "stairs_down"]
+    field, xform = terrain_heightfield(terrain)
+    h = terrain.heights_numpy()
+    assert (field.nrow, field.ncol) == (terrain.ny, terrain.nx)  # Newton / MuJoCo: rows along y
+    assert field.hx == pytest.approx(0.5 * (terrain.nx - 1) * 0.1)
+    assert field.min_z == pytest.approx(h.min()) and field.max_z == pytest.approx(h.max())
+    world = field.min_z + field.data * (field.max_z - field.min_z)
+    assert np.allclose(world.T, h, atol=1e-6)
+    p = wp.transform_get_translation(xform)
+    assert p[0] - field.hx == pytest.approx(-terrain.border) and p[1] - field.hy == pytest.approx(-terrain.border)
+
+
+def test_boxes_rest_on_stairs_and_slope(terrain):
+    """MuJoCo (C backend, CPU) on the hfield: rest heights equal the sampled terrain height + half size."""
+    scanner = HeightScanner(terrain, 1, "cpu")
+    # a stair tread of the d = 0.5 stairs tile (1.0 m from its edge, step 3 of 0.14 m) and the
+    # middle of the d = 0.5 slope (0.2 rise per metre), 0.3 m / 0.05 m above the surface
+    starts_xy = np.array([[4.0 + 1.05, 4.0 + 2.0], [4.0 + 0.7, 2.0]])
+    ground = scanner.heights_at(torch.from_numpy(starts_xy.astype(np.float32))).numpy()
+    assert ground[0] == pytest.approx(3 * 0.14, abs=1e-6) and ground[1] == pytest.approx(0.2 * 0.7, abs=1e-6)
+    starts = [(x, y, z + HALF + lift) for (x, y), z, lift in zip(starts_xy, ground, (0.3, 0.05))]
+    q, qd = simulate(lambda b: add_terrain_to_builder(b, terrain, friction=1.0), starts)
+    under = scanner.heights_at(torch.from_numpy(q[:, :2].copy())).numpy()
+    # on a 0.2 slope the box's centre sits HALF / cos(atan 0.2) above the surface point below it
+    expected = under + HALF * np.array([1.0, np.sqrt(1 + 0.2**2)])
+    assert np.abs(q[:, 2] - expected).max() < 0.01, (q[:, 2], expected)
+    assert np.abs(qd).max() < 0.05  # at rest
+    assert np.abs(q[:, :2] - starts_xy).max() < 0.1  # friction 1 holds the box on the slope
+
+
+def test_plane_option():
+    q, _ = simulate(lambda b: add_plane_to_builder(b, friction=1.0), [(0.3, -0.2, 0.5)], steps=250)
+    assert q[0, 2] == pytest.approx(HALF, abs=0.005)
+    plane = Terrain(TerrainCfg(mesh_type="plane"), device="cpu")
+    builder = newton.ModelBuilder()
+    shape = add_terrain_to_builder(builder, plane)
+    assert builder.shape_type[shape] == newton.GeoType.PLANE
+
+
+@pytest.mark.skipif(not wp.is_cuda_available(), reason="CUDA not available")
+def test_boxes_rest_on_heightfield_mujoco_warp_cuda(terrain):
+    """The same drop with the mujoco_warp backend on the GPU (the backend the env trains with)."""
+    gpu = Terrain(terrain.cfg, device="cuda:0")
+    scanner = HeightScanner(terrain, 1, "cpu")
+    starts_xy = np.array([[4.0 + 1.05, 4.0 + 2.0], [4.0 + 0.7, 2.0]])
+    ground = scanner.heights_at(torch.from_numpy(starts_xy.astype(np.float32))).numpy()
+    starts = [(x, y, z + HALF + 0.3) for (x, y), z in zip(starts_xy, ground)]
+    q, _ = simulate(lambda b: add_terrain_to_builder(b, gpu), starts, use_mujoco_cpu=False, device="cuda:0")
+    under = scanner.heights_at(torch.from_numpy(q[:, :2].copy())).numpy()
+    expected = under + HALF * np.array([1.0, np.sqrt(1 + 0.2**2)])
+    assert np.abs(q[:, 2] - expected).max() < 0.01, (q[:, 2], expected)

@@ -1,0 +1,50 @@
+"""Terrain pictures and exports.
+
+    python tools/terrain.py preview out.png [key=value ...]   shaded height image, types x levels, labelled
+    python tools/terrain.py usd out.usda [key=value ...]      terrain mesh for any USD viewer (.usdc: binary)
+
+key=value overrides any TerrainCfg field (num_rows=4 num_cols=6 seed=3 curriculum=false
+proportions=stairs_up:1,fractal:1 ...) plus device=cpu|cuda:0, keep_border=1.0 (metres of flat
+border kept), stride=1 (USD: every stride-th sample) and dpi=150 (PNG).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+# Replace (not prepend to) the script's own folder on sys.path: tools/profile.py would otherwise
+# shadow the standard library's `profile` module that torch imports.
+_TOOLS = os.path.dirname(os.path.abspath(__file__))
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != _TOOLS]
+sys.path.insert(0, os.path.dirname(_TOOLS))
+
+EXTRAS = ("device", "keep_border", "stride", "dpi")
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) < 2 or argv[0] not in ("preview", "usd"):
+        print(__doc__)
+        return 0 if argv and argv[0] in ("-h", "--help") else 2
+    import warp as wp
+
+    from warp_terrain import Terrain
+    from warp_terrain.config import cfg_from_overrides
+    from warp_terrain.export import render_preview, write_usd
+
+    command, path = argv[0], argv[1]
+    cfg, extra = cfg_from_overrides(argv[2:], extras=EXTRAS)
+    wp.config.quiet = True
+    terrain = Terrain(cfg, device=extra.get("device", "cpu"))
+    keep = float(extra.get("keep_border", 1.0))
+    if command == "preview":
+        render_preview(terrain, path, keep_border=keep, dpi=int(extra.get("dpi", 150)))
+        print(f"wrote {path}: {terrain!r}")
+    else:
+        nv, nf = write_usd(terrain, path, stride=int(extra.get("stride", 1)), keep_border=keep)
+        print(f"wrote {path}: {nv} vertices, {nf} triangles; {terrain!r}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
