@@ -2,25 +2,18 @@
 
 from __future__ import annotations
 
-import importlib.util
 import os
 
 import numpy as np
 import pytest
 import warp as wp
 
+from tool_loader import load_tool
+
 from warp_terrain import Terrain, TerrainCfg
 from warp_terrain.export import cropped_heights, heightfield_mesh
 
 wp.config.quiet = True
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def load_tool():
-    spec = importlib.util.spec_from_file_location("terrain_tool", os.path.join(ROOT, "tools", "terrain.py"))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_heightfield_mesh_matches_heights():
@@ -38,7 +31,7 @@ def test_heightfield_mesh_matches_heights():
 
 
 def test_tool_preview_and_usd(tmp_path):
-    tool = load_tool()
+    tool = load_tool("terrain")
     png, usda = str(tmp_path / "grid.png"), str(tmp_path / "grid.usda")
     args = ["num_rows=2", "num_cols=3", "tile_length=4", "tile_width=4", "border=2", "platform_size=1",
             "proportions=stairs_up,pit,fractal", "pit_platform_size=2", "device=cpu"]  # fmt: skip

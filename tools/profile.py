@@ -8,14 +8,9 @@ docs/benchmarks.md.
 from __future__ import annotations
 
 import importlib
-import os
 import sys
 
-# This file is named like the stdlib `profile` module (which cProfile imports): take tools/ off the
-# import path so the stdlib module wins, and put the project root on it.
-_TOOLS = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != _TOOLS]
-sys.path.insert(0, os.path.dirname(_TOOLS))
+import _bootstrap  # noqa: F401,E402  (takes tools/ off sys.path: this file shadows stdlib `profile`)
 
 SUBCOMMANDS = {
     "snn": "warp_snn.benchmark",

@@ -13,11 +13,7 @@ from __future__ import annotations
 import os
 import sys
 
-# Replace (not prepend to) the script's own folder on sys.path: tools/profile.py would otherwise
-# shadow the standard library's `profile` module that torch imports.
-_TOOLS = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != _TOOLS]
-sys.path.insert(0, os.path.dirname(_TOOLS))
+import _bootstrap  # noqa: F401
 
 EXTRAS = ("device", "keep_border", "stride", "dpi")
 

@@ -1,0 +1,113 @@
+"""Env throughput: `python tools/profile.py env task=a1 num_envs=4096 [steps=200 warmup=20 device=cuda:0 key=value]`.
+
+Measures, in one run and on one model:
+  env   - `env.step(random actions)`: policy steps/s x num_envs (env steps/s);
+  raw   - the same solver stepping the same state `decimation` times per policy step, nothing else
+          (no PD kernel, no contact export, no observations/rewards/resets), as a CUDA graph on the GPU;
+  split - per-phase times from a second, synchronised pass (env.profile = True).
+Other key=value pairs are task overrides (dotted keys, e.g. rewards.torques=-2e-4).
+"""
+
+from __future__ import annotations
+
+import ast
+import time
+
+import torch
+import warp as wp
+
+import tasks
+
+
+def _parse(argv: list[str]) -> tuple[dict, dict]:
+    opts = {"task": "a1", "num_envs": 4096, "device": None, "steps": 200, "warmup": 20}
+    overrides = {}
+    for arg in argv:
+        if "=" not in arg:
+            raise SystemExit(f"arguments are key=value, got {arg!r}")
+        key, raw = arg.split("=", 1)
+        try:
+            value = ast.literal_eval(raw)
+        except (ValueError, SyntaxError):
+            value = raw
+        (opts if key in opts else overrides)[key] = value
+    return opts, overrides
+
+
+def _time(fn, steps: int, device) -> float:
+    wp.synchronize_device(device)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        fn()
+    wp.synchronize_device(device)
+    return time.perf_counter() - t0
+
+
+def raw_physics_stepper(env):
+    """A callable doing `decimation` bare solver steps on the env's model/state (a CUDA graph on GPU)."""
+    solver, state, control, dt, dec = env.solver, env.state, env.control, env.sim_dt, env.decimation
+
+    def substeps():
+        for _ in range(dec):
+            solver.step(state, state, control, None, dt)
+
+    dev = env.wp_device
+    if dev.is_cuda and dev.is_mempool_enabled and env.cfg.sim.use_cuda_graph:
+        with wp.ScopedDevice(dev):
+            substeps()
+            with wp.ScopedCapture(device=dev) as cap:
+                substeps()
+        graph = cap.graph
+        return lambda: wp.capture_launch(graph)
+    return substeps
+
+
+def main(argv: list[str]) -> int:
+    opts, overrides = _parse(argv)
+    n, steps, warmup = int(opts["num_envs"]), int(opts["steps"]), int(opts["warmup"])
+    t0 = time.perf_counter()
+    env = tasks.make(opts["task"], num_envs=n, device=opts["device"], **overrides)
+    build_s = time.perf_counter() - t0
+    dev = env.wp_device
+    gen = torch.Generator(device=env.torch_device).manual_seed(0)
+    pool = [torch.rand(n, env.num_actions, generator=gen, device=env.torch_device) * 2 - 1 for _ in range(8)]
+    k = [0]
+
+    def env_step():
+        env.step(pool[k[0] % len(pool)])
+        k[0] += 1
+
+    _time(env_step, warmup, dev)
+    env_s = _time(env_step, steps, dev)
+
+    env.reset()  # raw stepping starts from the standing pose, with no controller: zero joint torques
+    env.control.joint_f.zero_()
+    raw = raw_physics_stepper(env)
+    _time(raw, warmup, dev)
+    raw_s = _time(raw, steps, dev)
+    env.reset()
+
+    env.profile = True
+    for key in env.timers:
+        env.timers[key] = 0.0
+    prof_steps = max(1, steps // 4)
+    _time(env_step, prof_steps, dev)
+    env.profile = False
+    split_total = sum(env.timers.values())
+
+    name = dev.name if dev.is_cuda else "CPU"
+    cfg = env.cfg
+    print(f"# tasks env benchmark: task={opts['task']} num_envs={n} device={dev} ({name})")
+    print(
+        f"# backend={env.backend} dt={cfg.sim.dt} decimation={cfg.sim.decimation} obs={env.num_obs} "
+        f"cuda_graph={env._graph is not None} build={build_s:.1f}s steps={steps}"
+    )
+    print(f"{'what':<34}{'ms/step':>10}{'env steps/s':>16}")
+    print(f"{'env.step (random actions)':<34}{1e3 * env_s / steps:>10.3f}{n * steps / env_s:>16,.0f}")
+    print(f"{'raw physics (same solver, state)':<34}{1e3 * raw_s / steps:>10.3f}{n * steps / raw_s:>16,.0f}")
+    print(f"env / raw physics time: {env_s / raw_s:.2f}x (target <= 1.3x)")
+    print(f"split (synchronised pass, {prof_steps} steps, total {1e3 * split_total / prof_steps:.3f} ms/step):")
+    for key, value in env.timers.items():
+        share = 100.0 * value / split_total if split_total > 0 else 0.0
+        print(f"  {key:<14}{1e3 * value / prof_steps:>10.3f} ms{share:>8.1f} %")
+    return 0

@@ -1,0 +1,83 @@
+"""Checkpoints written atomically and read back with clear errors.
+
+A checkpoint is one `torch.save` dict: the PPO state (actor, critic with their normalisers,
+optimizer), the iteration and the full resolved config. It is written to a temporary file in the
+same folder, flushed to disk, then renamed over the final name, so a run killed mid-write never
+leaves a half-written checkpoint under a checkpoint's name.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+
+import torch
+
+_NAME = re.compile(r"^model_(\d+)\.pt$")
+
+
+class CheckpointError(RuntimeError):
+    pass
+
+
+def save_atomic(payload: dict, path: str) -> None:
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp_", suffix=".pt", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(payload, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def load(path: str, map_location: str | torch.device | None = "cpu") -> dict:
+    """Read a checkpoint; a missing, truncated or foreign file raises CheckpointError."""
+    if not os.path.isfile(path):
+        raise CheckpointError(f"checkpoint {path!r} does not exist")
+    try:
+        payload = torch.load(path, map_location=map_location, weights_only=False)
+    except Exception as exc:  # torch raises several types for truncated zip archives
+        raise CheckpointError(f"checkpoint {path!r} is unreadable (truncated or corrupt): {exc}") from exc
+    missing = [k for k in ("actor_state_dict", "critic_state_dict", "iter", "config") if k not in payload]
+    if missing:
+        raise CheckpointError(f"checkpoint {path!r} is not a warp-snn training checkpoint (missing {missing})")
+    return payload
+
+
+def list_checkpoints(run_dir: str) -> list[tuple[int, str]]:
+    """(iteration, path) of the checkpoints in `run_dir`, oldest first."""
+    if not os.path.isdir(run_dir):
+        raise CheckpointError(f"run directory {run_dir!r} does not exist")
+    found = []
+    for name in os.listdir(run_dir):
+        match = _NAME.match(name)
+        if match:
+            found.append((int(match.group(1)), os.path.join(run_dir, name)))
+    return sorted(found)
+
+
+def resolve_resume(target: str) -> str:
+    """The checkpoint to resume from: `target` itself if a file, else the newest in the run directory.
+
+    The newest checkpoint must load; if it does not, the error names the previous one, which stays
+    untouched, so the user can resume from it explicitly.
+    """
+    if os.path.isfile(target):
+        return target
+    found = list_checkpoints(target)
+    if not found:
+        raise CheckpointError(f"run directory {target!r} holds no model_<iteration>.pt checkpoint")
+    newest = found[-1][1]
+    try:
+        load(newest)
+    except CheckpointError as exc:
+        hint = f"; the previous checkpoint is {found[-2][1]!r}: pass resume=<that file>" if len(found) > 1 else ""
+        raise CheckpointError(f"{exc}{hint}") from exc
+    return newest

@@ -1,0 +1,133 @@
+"""Parse `key=value` overrides for tools/train.py and tools/play.py with OmegaConf.
+
+The values are parsed and type-checked by OmegaConf against the structured configs (dataclasses):
+`TrainCfg` for the top-level keys, the task's `LocomotionCfg` for every other dotted key. Errors
+name the key and its closest valid keys.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+
+import torch
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from . import registry
+from .config import LocomotionCfg, resolve_timing, validate
+from .train_cfg import ACTORS, TrainCfg
+
+
+class ConfigError(ValueError):
+    """A bad command-line override; its message names the key."""
+
+
+def _flat_keys(obj, prefix: str = "") -> list[str]:
+    keys = []
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        keys.append(prefix + f.name)
+        if dataclasses.is_dataclass(value):
+            keys.extend(_flat_keys(value, prefix + f.name + "."))
+        elif isinstance(value, dict):
+            keys.extend(f"{prefix}{f.name}.{k}" for k in value)
+    return keys
+
+
+def _closest(key: str, valid: list[str]) -> str:
+    close = difflib.get_close_matches(key, valid, n=3, cutoff=0.5)
+    return f"; closest valid keys: {', '.join(close)}" if close else ""
+
+
+def _merge(base, overrides: dict, what: str, valid: list[str]):
+    try:
+        merged = OmegaConf.merge(OmegaConf.structured(base), OmegaConf.create(overrides))
+        return OmegaConf.to_object(merged)
+    except OmegaConfBaseException as exc:
+        key = getattr(exc, "full_key", None) or "?"
+        first_line = str(exc).splitlines()[0]
+        hint = _closest(key, valid) if "not in" in first_line else ""
+        raise ConfigError(f"bad {what} override {key!r}: {first_line}{hint}") from None
+
+
+def parse_dotlist(argv: list[str], valid: list[str]) -> dict:
+    bad = [a for a in argv if "=" not in a or a.startswith("=")]
+    if bad:
+        raise ConfigError(f"arguments must be key=value, got {bad[0]!r}{_closest(bad[0], valid)}")
+    try:
+        return OmegaConf.to_container(OmegaConf.from_dotlist(argv))
+    except OmegaConfBaseException as exc:
+        raise ConfigError(f"could not parse overrides: {str(exc).splitlines()[0]}") from None
+
+
+def default_device() -> str:
+    return "cuda:0" if torch.cuda.is_available() else "cpu"
+
+
+def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
+    """TrainCfg and the task's LocomotionCfg from `key=value` arguments."""
+    train_keys = _flat_keys(TrainCfg())
+    task_keys = _flat_keys(LocomotionCfg())
+    tree = parse_dotlist(argv, train_keys + task_keys)
+    train_fields = {f.name for f in dataclasses.fields(TrainCfg)}
+    task_fields = {f.name for f in dataclasses.fields(LocomotionCfg)}
+    train_part = {k: v for k, v in tree.items() if k in train_fields}
+    task_part = {k: v for k, v in tree.items() if k in task_fields and k not in train_fields}
+    unknown = [k for k in tree if k not in train_fields and k not in task_fields]
+    if unknown:
+        raise ConfigError(f"unknown key {unknown[0]!r}{_closest(unknown[0], train_keys + task_keys)}")
+    train: TrainCfg = _merge(TrainCfg(), train_part, "training", train_keys)
+    if train.actor not in ACTORS:
+        raise ConfigError(f"actor must be one of {ACTORS}, got {train.actor!r}")
+    if train.timesteps < 1:
+        raise ConfigError(f"timesteps must be >= 1, got {train.timesteps}")
+    if train.save_interval < 1:
+        raise ConfigError(f"save_interval must be >= 1, got {train.save_interval}")
+    if train.device == "auto":
+        train.device = default_device()
+    on_gpu = train.device.startswith("cuda")
+    if train.num_envs is None:
+        train.num_envs = 4096 if on_gpu else 16
+    if train.max_iterations is None:
+        train.max_iterations = 1500 if on_gpu else 3
+    try:
+        base = registry.get_cfg(train.task)
+    except KeyError as exc:
+        raise ConfigError(str(exc.args[0])) from None
+    task: LocomotionCfg = _merge(base, task_part, f"task {train.task!r}", task_keys)
+    task.env.num_envs = train.num_envs
+    task.env.seed = train.seed
+    if train.policy_hz is not None:
+        task.sim.policy_hz = train.policy_hz
+    try:
+        resolve_timing(task)
+        validate(task)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    return train, task
+
+
+def describe_keys() -> str:
+    """`--help` text: every key with its default."""
+    train = OmegaConf.to_yaml(OmegaConf.structured(TrainCfg()))
+    task = OmegaConf.to_yaml(OmegaConf.structured(registry.get_cfg(TrainCfg().task)))
+    return (f"Training keys (defaults):\n{train}\nTask keys (defaults of task={TrainCfg().task}; "
+            f"registered tasks: {', '.join(registry.list())}):\n{task}")
+
+
+RESUME_MUTABLE = ("max_iterations", "device", "resume")
+
+
+def resume_configs(saved: dict, argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
+    """The configs stored in a checkpoint; the command line may change only RESUME_MUTABLE keys."""
+    tree = parse_dotlist(argv, list(RESUME_MUTABLE))
+    changed = [k for k in tree if k not in RESUME_MUTABLE]
+    if changed:
+        raise ConfigError(f"resume continues the run with its saved config; {changed[0]!r} cannot change "
+                          f"(only {', '.join(RESUME_MUTABLE)})")
+    train: TrainCfg = _merge(TrainCfg(), {**saved["train"], **tree}, "saved training", [])
+    if "device" not in tree:
+        train.device = saved["train"]["device"]
+    task: LocomotionCfg = _merge(LocomotionCfg(), saved["task"], "saved task", [])
+    return train, task

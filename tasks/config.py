@@ -1,0 +1,247 @@
+"""Locomotion task configuration: plain dataclasses with legged_gym's defaults.
+
+A task file (`tasks/a1.py`, ...) builds a `LocomotionCfg` and changes only what differs from these
+defaults. `tasks.registry.apply_overrides` edits a config from dotted keys (`rewards.torques=-2e-4`).
+Lengths in metres, angles in radians, times in seconds, forces in newtons.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+
+@dataclass
+class EnvCfg:
+    num_envs: int = 4096
+    episode_length_s: float = 20.0
+    send_timeouts: bool = True  # time-outs are flagged in extras["time_outs"] for bootstrapping
+    seed: int = 0
+
+
+@dataclass
+class SimCfg:
+    dt: float = 0.005  # physics step (200 Hz)
+    decimation: int = 4  # physics steps per policy step (50 Hz policy)
+    policy_hz: float | None = None  # if set, re-derives dt and decimation (see `resolve_timing`)
+    max_physics_dt: float = 0.005  # upper bound on dt when policy_hz is given
+    gravity: float = -9.81
+    # "auto": MuJoCo Warp on CUDA, C MuJoCo ("mujoco_cpu") on the CPU; "warp" forces MuJoCo Warp.
+    backend: str = "auto"
+    use_cuda_graph: bool = True
+    nconmax: int = 64  # contact slots per env (MuJoCo Warp narrow phase); ~6 used standing
+    njmax: int | None = None  # constraint rows per env; None lets Newton size it
+    iterations: int | None = None  # solver iterations (None: MuJoCo default)
+    ls_iterations: int | None = None
+    cone: str = "pyramidal"
+    # Newton's default contact gap (0.1 m) makes MuJoCo report every geom pair closer than 0.2 m
+    # as an (inactive) contact: hundreds per robot on a heightfield. Only touching pairs matter here.
+    contact_gap: float = 0.0
+    env_spacing: float = 3.0  # grid spacing of env origins on a plane
+
+
+@dataclass
+class AssetCfg:
+    urdf: str = ""  # path relative to the asset root (see tasks.assets), or absolute
+    package: str = "example-robot-data"  # pip distribution that ships the robot files
+    package_subdir: str = "cmeel.prefix/share/example-robot-data/robots"
+    base_name: str = "base"  # body whose pose/velocity is the robot's base
+    foot_name: str = "foot"  # substring of foot body names
+    penalize_contacts_on: tuple[str, ...] = ()
+    terminate_after_contacts_on: tuple[str, ...] = ("base",)
+    keep_fixed_joints: tuple[str, ...] = ()  # substrings of fixed joints not to collapse (feet)
+    self_collisions: bool = False
+    armature: float = 0.0
+    joint_damping: float = 0.0
+
+
+@dataclass
+class InitStateCfg:
+    pos: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    rot: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)  # xyzw
+    # joint name substring -> default angle; the first matching key wins
+    default_joint_angles: dict[str, float] = field(default_factory=dict)
+    joint_pos_scale_range: tuple[float, float] = (0.5, 1.5)  # reset: q = q_default * U(range)
+    base_vel_range: float = 0.5  # reset: all 6 base velocities U(-r, r)
+    xy_offset_range: float = 1.0  # reset: base xy U(-r, r) around the env origin (rough terrain)
+
+
+@dataclass
+class ControlCfg:
+    # joint name substring -> gain; the first matching key wins
+    stiffness: dict[str, float] = field(default_factory=lambda: {"joint": 10.0})
+    damping: dict[str, float] = field(default_factory=lambda: {"joint": 1.0})
+    action_scale: float = 0.5
+    clip_actions: float = 100.0
+    effort_limit_scale: float = 1.0  # torques are clipped to scale * URDF effort
+
+
+@dataclass
+class CommandRanges:
+    lin_vel_x: tuple[float, float] = (-1.0, 1.0)
+    lin_vel_y: tuple[float, float] = (-1.0, 1.0)
+    ang_vel_yaw: tuple[float, float] = (-1.0, 1.0)
+    heading: tuple[float, float] = (-math.pi, math.pi)
+
+
+@dataclass
+class CommandsCfg:
+    resampling_time: float = 10.0
+    heading_command: bool = True  # yaw rate = clip(heading_stiffness * wrap(heading - yaw), yaw range)
+    heading_stiffness: float = 0.5
+    small_command_threshold: float = 0.2  # |v_xy| <= this -> linear command zeroed
+    ranges: CommandRanges = field(default_factory=CommandRanges)
+
+
+@dataclass
+class ObsScales:
+    lin_vel: float = 2.0
+    ang_vel: float = 0.25
+    dof_pos: float = 1.0
+    dof_vel: float = 0.05
+    height_measurements: float = 5.0
+
+
+@dataclass
+class ObservationsCfg:
+    scales: ObsScales = field(default_factory=ObsScales)
+    clip_observations: float = 100.0
+    height_offset: float = 0.5  # height obs = clip(base_z - offset - h, -1, 1) * scale
+    privileged: bool = True  # critic group adds friction, added mass, foot contact states
+
+
+@dataclass
+class NoiseScales:
+    lin_vel: float = 0.1
+    ang_vel: float = 0.2
+    gravity: float = 0.05
+    dof_pos: float = 0.01
+    dof_vel: float = 1.5
+    height_measurements: float = 0.1
+
+
+@dataclass
+class NoiseCfg:
+    add_noise: bool = True
+    noise_level: float = 1.0
+    scales: NoiseScales = field(default_factory=NoiseScales)
+
+
+@dataclass
+class RewardsCfg:
+    """Reward term weights (legged_gym "scales"; multiplied by the policy dt) and their parameters.
+
+    A weight of 0 disables its term: the reward kernel skips it. The term list is
+    `tasks.rewards.REWARD_TERMS`.
+    """
+
+    tracking_lin_vel: float = 1.0
+    tracking_ang_vel: float = 0.5
+    lin_vel_z: float = -2.0
+    ang_vel_xy: float = -0.05
+    orientation: float = 0.0
+    torques: float = -1e-5
+    dof_vel: float = 0.0
+    dof_acc: float = -2.5e-7
+    base_height: float = 0.0
+    feet_air_time: float = 1.0
+    collision: float = -1.0
+    action_rate: float = -0.01
+    termination: float = 0.0
+    stand_still: float = 0.0
+    feet_stumble: float = 0.0
+    dof_pos_limits: float = 0.0
+    dof_vel_limits: float = 0.0
+    torque_limits: float = 0.0
+    feet_contact_forces: float = 0.0
+    # parameters
+    only_positive_rewards: bool = True
+    tracking_sigma: float = 0.25
+    soft_dof_pos_limit: float = 1.0
+    soft_dof_vel_limit: float = 1.0
+    soft_torque_limit: float = 1.0
+    base_height_target: float = 1.0
+    max_contact_force: float = 100.0
+    feet_air_time_target: float = 0.5
+
+
+@dataclass
+class DomainRandCfg:
+    randomize_friction: bool = True
+    friction_range: tuple[float, float] = (0.5, 1.25)
+    randomize_base_mass: bool = False
+    added_mass_range: tuple[float, float] = (-1.0, 1.0)
+    push_robots: bool = True
+    push_interval_s: float = 15.0
+    max_push_vel_xy: float = 1.0
+
+
+@dataclass
+class TerrainCfg:
+    mesh_type: str = "heightfield"  # "plane" or "heightfield" (warp_terrain)
+    curriculum: bool = True
+    max_init_terrain_level: int = 5
+    num_rows: int = 10
+    num_cols: int = 20
+    friction: float = 1.0
+    measure_heights: bool = True  # 187-point height scan in the observation
+    params: dict = field(default_factory=dict)  # extra warp_terrain.TerrainCfg fields
+
+
+@dataclass
+class LocomotionCfg:
+    name: str = "locomotion"
+    env: EnvCfg = field(default_factory=EnvCfg)
+    sim: SimCfg = field(default_factory=SimCfg)
+    asset: AssetCfg = field(default_factory=AssetCfg)
+    init_state: InitStateCfg = field(default_factory=InitStateCfg)
+    control: ControlCfg = field(default_factory=ControlCfg)
+    commands: CommandsCfg = field(default_factory=CommandsCfg)
+    observations: ObservationsCfg = field(default_factory=ObservationsCfg)
+    noise: NoiseCfg = field(default_factory=NoiseCfg)
+    rewards: RewardsCfg = field(default_factory=RewardsCfg)
+    domain_rand: DomainRandCfg = field(default_factory=DomainRandCfg)
+    terrain: TerrainCfg = field(default_factory=TerrainCfg)
+
+    def to_dict(self) -> dict:
+        """Plain nested dict (rsl-rl's loggers store it with the run)."""
+        return dataclasses.asdict(self)
+
+    @property
+    def policy_dt(self) -> float:
+        return self.sim.dt * self.sim.decimation
+
+
+def resolve_timing(cfg: LocomotionCfg) -> None:
+    """If `sim.policy_hz` is set, derive decimation = ceil(1 / (policy_hz * max_physics_dt)) and dt from it.
+
+    50 Hz -> dt 0.005, decimation 4; 500 Hz -> dt 0.002, decimation 1.
+    """
+    hz = cfg.sim.policy_hz
+    if hz is None:
+        return
+    if not hz > 0:
+        raise ValueError(f"sim.policy_hz must be > 0, got {hz!r}")
+    policy_dt = 1.0 / float(hz)
+    decimation = max(1, math.ceil(policy_dt / cfg.sim.max_physics_dt - 1e-9))
+    cfg.sim.decimation = decimation
+    cfg.sim.dt = policy_dt / decimation
+
+
+def validate(cfg: LocomotionCfg) -> None:
+    """Raise ValueError naming the first bad field."""
+    if not isinstance(cfg.env.num_envs, int) or cfg.env.num_envs <= 0:
+        raise ValueError(f"env.num_envs must be a positive int, got {cfg.env.num_envs!r}")
+    if not cfg.sim.dt > 0:
+        raise ValueError(f"sim.dt must be > 0, got {cfg.sim.dt!r}")
+    if not isinstance(cfg.sim.decimation, int) or cfg.sim.decimation < 1:
+        raise ValueError(f"sim.decimation must be an int >= 1, got {cfg.sim.decimation!r}")
+    if cfg.sim.backend not in ("auto", "warp", "mujoco_cpu"):
+        raise ValueError(f"sim.backend must be 'auto', 'warp' or 'mujoco_cpu', got {cfg.sim.backend!r}")
+    if cfg.terrain.mesh_type not in ("plane", "heightfield"):
+        raise ValueError(f"terrain.mesh_type must be 'plane' or 'heightfield', got {cfg.terrain.mesh_type!r}")
+    if not cfg.asset.urdf:
+        raise ValueError("asset.urdf is empty: the task must name its robot file")
+    if not cfg.env.episode_length_s > 0:
+        raise ValueError(f"env.episode_length_s must be > 0, got {cfg.env.episode_length_s!r}")

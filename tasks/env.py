@@ -1,0 +1,975 @@
+"""`LocomotionEnv`: N legged robots on Newton + SolverMuJoCo behind rsl-rl's `VecEnv` interface.
+
+One policy step:
+  actions -> PD torques into Control.joint_f -> `decimation` solver steps (a CUDA graph on the
+  GPU) -> contact forces -> root state -> terminations -> rewards -> curriculum + reset of done
+  envs -> commands -> height scan -> observations.
+All of it is Warp kernels and torch ops on device buffers; nothing is copied to the host and
+nothing synchronises. Observation, reward and done tensors are torch views of Warp arrays.
+
+Observation buffers are double-buffered: the TensorDict returned by step k stays valid while step
+k + 1 runs (rsl-rl's PPO keeps the previous observations until the next transition is stored)
+and is overwritten by step k + 2.
+
+Warp kernels run on Warp's (blocking) stream of the device, which orders itself with PyTorch's
+default stream; torch work on a non-default torch stream must synchronise with it explicitly.
+
+Non-finite actions are replaced by 0 (i.e. the default joint angles); their count is logged as
+`Metrics/nan_action_entries`. An env whose state turns non-finite is reset in the same step, gets
+reward 0, is reported done (not a time-out), and is counted in `Metrics/nonfinite_resets`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import numpy as np
+import torch
+import warp as wp
+from tensordict import TensorDict
+
+import newton
+from newton.sensors import SensorContact
+
+from . import commands as cmd_mod
+from . import observations as obs_mod
+from . import rewards as rew_mod
+from .config import LocomotionCfg
+from .robots import RobotInfo, build_robot
+
+MAX_ABS_STATE = 1.0e4  # states beyond this (m, m/s, rad/s) count as diverged
+
+
+# --------------------------------------------------------------------------------------------
+# kernels
+# --------------------------------------------------------------------------------------------
+
+
+@wp.kernel
+def process_actions_kernel(
+    actions_in: wp.array2d[float],
+    clip: float,
+    scale: float,
+    default_pos: wp.array[float],
+    actions: wp.array2d[float],
+    targets: wp.array2d[float],
+    nan_count: wp.array[wp.int32],
+):
+    e, j = wp.tid()
+    a = actions_in[e, j]
+    if not wp.isfinite(a):
+        a = 0.0
+        wp.atomic_add(nan_count, 0, 1)
+    a = wp.clamp(a, -clip, clip)
+    actions[e, j] = a
+    targets[e, j] = a * scale + default_pos[j]
+
+
+@wp.kernel
+def pd_torque_kernel(
+    joint_q: wp.array[float],
+    joint_qd: wp.array[float],
+    targets: wp.array2d[float],
+    q_index: wp.array[wp.int32],
+    qd_index: wp.array[wp.int32],
+    coords_per_env: int,
+    dofs_per_env: int,
+    kp: wp.array[float],
+    kd: wp.array[float],
+    effort_limit: wp.array[float],
+    joint_f: wp.array[float],
+    torques: wp.array2d[float],
+):
+    e, j = wp.tid()
+    qi = e * coords_per_env + q_index[j]
+    di = e * dofs_per_env + qd_index[j]
+    tau = kp[j] * (targets[e, j] - joint_q[qi]) - kd[j] * joint_qd[di]
+    tau = wp.clamp(tau, -effort_limit[j], effort_limit[j])
+    joint_f[di] = tau
+    torques[e, j] = tau
+
+
+@wp.func
+def finite_vec(v: wp.vec3, bound: float):
+    return wp.isfinite(v) and wp.abs(v[0]) < bound and wp.abs(v[1]) < bound and wp.abs(v[2]) < bound
+
+
+@wp.kernel
+def root_state_kernel(
+    joint_q: wp.array[float],
+    joint_qd: wp.array[float],
+    coords_per_env: int,
+    dofs_per_env: int,
+    bound: float,
+    base_pos: wp.array[wp.vec3],
+    base_quat: wp.array[wp.quat],
+    lin_vel_b: wp.array[wp.vec3],
+    ang_vel_b: wp.array[wp.vec3],
+    proj_gravity: wp.array[wp.vec3],
+    invalid: wp.array[wp.int32],
+):
+    # the free joint's coordinates are the base pose (xyzw quaternion) and its COM twist in world frame
+    e = wp.tid()
+    qb = e * coords_per_env
+    db = e * dofs_per_env
+    bad = int(0)
+    for i in range(coords_per_env):
+        if not wp.isfinite(joint_q[qb + i]):
+            bad = 1
+    for i in range(dofs_per_env):
+        if not wp.isfinite(joint_qd[db + i]):
+            bad = 1
+    p = wp.vec3(joint_q[qb], joint_q[qb + 1], joint_q[qb + 2])
+    q = wp.quat(joint_q[qb + 3], joint_q[qb + 4], joint_q[qb + 5], joint_q[qb + 6])
+    v = wp.vec3(joint_qd[db], joint_qd[db + 1], joint_qd[db + 2])
+    w = wp.vec3(joint_qd[db + 3], joint_qd[db + 4], joint_qd[db + 5])
+    if not (finite_vec(p, bound) and finite_vec(v, bound) and finite_vec(w, bound)):
+        bad = 1
+    qn = wp.length(q)
+    if bad != 0 or qn < 1.0e-6:
+        invalid[e] = 1
+        p = wp.vec3(0.0)
+        q = wp.quat_identity()
+        v = wp.vec3(0.0)
+        w = wp.vec3(0.0)
+    else:
+        invalid[e] = 0
+        q = q / qn
+    base_pos[e] = p
+    base_quat[e] = q
+    lin_vel_b[e] = wp.quat_rotate_inv(q, v)
+    ang_vel_b[e] = wp.quat_rotate_inv(q, w)
+    proj_gravity[e] = wp.quat_rotate_inv(q, wp.vec3(0.0, 0.0, -1.0))
+
+
+@wp.kernel
+def termination_kernel(
+    contact_force: wp.array[wp.vec3],
+    contact_rows: int,
+    n_term: int,
+    invalid: wp.array[wp.int32],
+    max_episode_length: int,
+    episode_length: wp.array[wp.int32],
+    terminated: wp.array[wp.int32],
+    time_outs: wp.array[float],
+    dones: wp.array[float],
+    done_mask: wp.array[wp.bool],
+    world_mask: wp.array[wp.bool],
+    counts: wp.array[wp.int32],  # [contact terminations, time-outs, non-finite resets]
+):
+    e = wp.tid()
+    n = episode_length[e] + 1
+    episode_length[e] = n
+    term = int(0)
+    for k in range(n_term):
+        if wp.length(contact_force[e * contact_rows + k]) > 1.0:
+            term = 1
+    out = int(0)
+    if n > max_episode_length:
+        out = 1
+    bad = invalid[e]
+    if bad != 0:
+        term = 0
+        out = 0
+    terminated[e] = term
+    time_outs[e] = float(out)
+    done = term != 0 or out != 0 or bad != 0
+    dones[e] = wp.where(done, 1.0, 0.0)
+    done_mask[e] = done
+    world_mask[e] = done
+    if term != 0:
+        wp.atomic_add(counts, 0, 1)
+    if out != 0:
+        wp.atomic_add(counts, 1, 1)
+    if bad != 0:
+        wp.atomic_add(counts, 2, 1)
+
+
+@wp.kernel
+def reset_kernel(
+    done_mask: wp.array[wp.bool],
+    seed: int,
+    env_origins: wp.array[wp.vec3],
+    init_pos: wp.vec3,
+    init_rot: wp.quat,
+    xy_range: float,
+    vel_range: float,
+    scale_lo: float,
+    scale_hi: float,
+    default_pos: wp.array[float],
+    pos_lower: wp.array[float],
+    pos_upper: wp.array[float],
+    q_index: wp.array[wp.int32],
+    coords_per_env: int,
+    dofs_per_env: int,
+    joint_q: wp.array[float],
+    joint_qd: wp.array[float],
+    joint_f: wp.array[float],
+    last_actions: wp.array2d[float],
+    last_qd: wp.array2d[float],
+    feet_air_time: wp.array2d[float],
+    last_contacts: wp.array2d[wp.int32],
+    episode_length: wp.array[wp.int32],
+    episode_sums: wp.array2d[float],
+):
+    e = wp.tid()
+    if not done_mask[e]:
+        return
+    rng = wp.rand_init(seed, e)
+    qb = e * coords_per_env
+    db = e * dofs_per_env
+    o = env_origins[e]
+    joint_q[qb + 0] = o[0] + init_pos[0] + xy_range * (2.0 * wp.randf(rng) - 1.0)
+    joint_q[qb + 1] = o[1] + init_pos[1] + xy_range * (2.0 * wp.randf(rng) - 1.0)
+    joint_q[qb + 2] = o[2] + init_pos[2]
+    joint_q[qb + 3] = init_rot[0]
+    joint_q[qb + 4] = init_rot[1]
+    joint_q[qb + 5] = init_rot[2]
+    joint_q[qb + 6] = init_rot[3]
+    for i in range(dofs_per_env):
+        joint_qd[db + i] = 0.0
+        joint_f[db + i] = 0.0
+    for i in range(6):
+        joint_qd[db + i] = vel_range * (2.0 * wp.randf(rng) - 1.0)
+    for j in range(q_index.shape[0]):
+        # q_default x U(lo, hi) (legged_gym), kept inside the joint limits: a start beyond a limit
+        # makes the limit constraint kick the robot
+        q = default_pos[j] * wp.randf(rng, scale_lo, scale_hi)
+        joint_q[qb + q_index[j]] = wp.clamp(q, pos_lower[j], pos_upper[j])
+        last_actions[e, j] = 0.0
+        last_qd[e, j] = 0.0
+    for f in range(feet_air_time.shape[1]):
+        feet_air_time[e, f] = 0.0
+        last_contacts[e, f] = 0
+    episode_length[e] = 0
+    for t in range(episode_sums.shape[1]):
+        episode_sums[e, t] = 0.0
+
+
+@wp.kernel
+def push_kernel(seed: int, max_vel: float, dofs_per_env: int, joint_qd: wp.array[float]):
+    e = wp.tid()
+    rng = wp.rand_init(seed, e)
+    joint_qd[e * dofs_per_env + 0] = max_vel * (2.0 * wp.randf(rng) - 1.0)
+    joint_qd[e * dofs_per_env + 1] = max_vel * (2.0 * wp.randf(rng) - 1.0)
+
+
+# --------------------------------------------------------------------------------------------
+# environment
+# --------------------------------------------------------------------------------------------
+
+
+def default_device() -> str:
+    return "cuda:0" if wp.is_cuda_available() else "cpu"
+
+
+def _seed_mix(seed: int, stream: int, counter: int) -> int:
+    # distinct, reproducible int32 seeds per (seed, random stream, step)
+    return (seed * 1_000_003 + stream * 7_919 + counter * 104_729) & 0x7FFFFFFF
+
+
+class LocomotionEnv:
+    """Vectorised locomotion task; implements rsl_rl.env.VecEnv (duck-typed, see `tasks/__init__.py`)."""
+
+    # random streams
+    _S_NOISE, _S_RESET, _S_CMD, _S_PUSH = 1, 2, 3, 4
+
+    def __init__(self, cfg: LocomotionCfg, device: str | None = None):
+        self.cfg = cfg
+        dev = wp.get_device(str(device) if device is not None else default_device())
+        self.wp_device = dev
+        self.device = str(dev) if dev.is_cuda else "cpu"
+        self.torch_device = torch.device(self.device)
+        self.num_envs = n = cfg.env.num_envs
+        self.dt = cfg.policy_dt
+        self.sim_dt = cfg.sim.dt
+        self.decimation = cfg.sim.decimation
+        self.max_episode_length = int(math.ceil(cfg.env.episode_length_s / self.dt))
+        self.seed = int(cfg.env.seed)
+        self._counter = 0
+        self.common_step_counter = 0
+        self.profile = False  # set True to synchronise and time the phases (benchmark only)
+        self.timers: dict[str, float] = {"physics": 0.0, "observations": 0.0, "rewards": 0.0, "resets": 0.0}
+
+        backend = cfg.sim.backend
+        if backend == "auto":
+            backend = "warp" if dev.is_cuda else "mujoco_cpu"
+        if backend == "mujoco_cpu" and dev.is_cuda:
+            raise ValueError("sim.backend='mujoco_cpu' needs device='cpu'")
+        self.backend = backend
+
+        with wp.ScopedDevice(dev):
+            self._build(cfg)
+            self._allocate(cfg)
+            self._setup_physics_graph()
+            self.reset()
+
+    # ---------------------------------------------------------------- construction
+    def _build(self, cfg: LocomotionCfg) -> None:
+        n = self.num_envs
+        robot_builder, info = build_robot(cfg)
+        self.robot: RobotInfo = info
+        self.num_actions = info.num_actions
+        self.body_names = list(info.body_names)
+
+        # terrain and env origins
+        self.terrain = self.scanner = self.curriculum = None
+        measure = cfg.terrain.measure_heights and cfg.terrain.mesh_type == "heightfield"
+        if cfg.terrain.mesh_type == "heightfield":
+            from warp_terrain import HeightScanner, Terrain, TerrainCurriculum  # noqa: PLC0415
+            from warp_terrain import TerrainCfg as WTCfg  # noqa: PLC0415
+
+            tcfg = WTCfg(
+                mesh_type="heightfield",
+                num_rows=cfg.terrain.num_rows,
+                num_cols=cfg.terrain.num_cols,
+                curriculum=cfg.terrain.curriculum,
+                seed=cfg.env.seed,
+                **cfg.terrain.params,
+            )
+            self.terrain = Terrain(tcfg, device=self.wp_device)
+            self.curriculum = TerrainCurriculum(
+                self.terrain,
+                n,
+                device=self.torch_device,
+                curriculum=cfg.terrain.curriculum,
+                max_init_level=cfg.terrain.max_init_terrain_level,
+                seed=cfg.env.seed,
+            )
+            origins = self.curriculum.env_origins
+            if measure:
+                self.scanner = HeightScanner(self.terrain, n, device=self.device)
+            self.xy_range = cfg.init_state.xy_offset_range
+        else:
+            s = cfg.sim.env_spacing
+            cols = max(1, int(math.floor(math.sqrt(n))))
+            idx = np.arange(n)
+            origins = np.zeros((n, 3), np.float32)
+            origins[:, 0] = s * (idx // cols)
+            origins[:, 1] = s * (idx % cols)
+            origins = torch.from_numpy(origins).to(self.torch_device)
+            self.xy_range = 0.0  # legged_gym: no xy offset on a plane
+        self.env_origins = origins
+        self.num_heights = self.scanner.num_points if self.scanner is not None else 0
+
+        # replicate; one world per env on MuJoCo Warp, one shared world for C MuJoCo
+        separate = self.backend == "warp"
+        builder = newton.ModelBuilder(gravity=(0.0, 0.0, cfg.sim.gravity))
+        newton.solvers.SolverMuJoCo.register_custom_attributes(builder)
+        builder.rigid_gap = cfg.sim.contact_gap
+        org = origins.detach().cpu().numpy()
+        p0 = cfg.init_state.pos
+        xforms = [wp.transform(wp.vec3(*(org[e] + np.asarray(p0))), wp.quat(*cfg.init_state.rot)) for e in range(n)]
+        builder.replicate(robot_builder, n, separate_worlds=separate, xforms=xforms)
+        if not separate:
+            # envs share one world: robot shapes get the same negative group, which collides with
+            # the ground (-1) but not with itself, so robots of different envs pass through each
+            # other (this also turns robot self-collisions off on this backend)
+            for s_ in range(builder.shape_count):
+                if builder.shape_collision_group[s_] != 0:
+                    builder.shape_collision_group[s_] = -2
+        self._robot_shape_count = builder.shape_count
+        if self.terrain is not None:
+            from warp_terrain import add_terrain_to_builder  # noqa: PLC0415
+
+            ground = add_terrain_to_builder(builder, self.terrain, friction=cfg.terrain.friction)
+        else:
+            cfg_ground = newton.ModelBuilder.ShapeConfig()
+            cfg_ground.mu = cfg.terrain.friction
+            ground = builder.add_ground_plane(cfg=cfg_ground, label="ground")
+        builder.shape_collision_group[ground] = -1  # the ground collides with every env's group
+        self.model = model = builder.finalize(device=self.wp_device)
+        if model.joint_coord_count != n * info.coords_per_env or model.body_count != n * info.bodies_per_env:
+            raise RuntimeError("unexpected model layout after replication")
+
+        # domain randomisation of friction and base mass (once, at creation, like legged_gym)
+        rng = np.random.default_rng(self.seed)
+        dr = cfg.domain_rand
+        friction = np.full(n, cfg.terrain.friction, np.float32)
+        if dr.randomize_friction:
+            friction = rng.uniform(*dr.friction_range, size=n).astype(np.float32)
+        added_mass = np.zeros(n, np.float32)
+        if dr.randomize_base_mass:
+            added_mass = rng.uniform(*dr.added_mass_range, size=n).astype(np.float32)
+        mu = model.shape_material_mu.numpy()
+        mu[: self._robot_shape_count] = np.repeat(friction, info.shapes_per_env)
+        model.shape_material_mu.assign(mu)
+        # MuJoCo combines geom frictions by max; priority makes the robot's own friction apply
+        prio = getattr(getattr(model, "mujoco", None), "geom_priority", None)
+        if prio is not None:
+            pr = prio.numpy()
+            pr[: self._robot_shape_count] = 1
+            prio.assign(pr)
+        if dr.randomize_base_mass:
+            mass = model.body_mass.numpy()
+            base_ids = np.arange(n) * info.bodies_per_env + info.base_body
+            mass[base_ids] += added_mass
+            model.body_mass.assign(mass)
+            inv = model.body_inv_mass.numpy()
+            inv[base_ids] = 1.0 / mass[base_ids]
+            model.body_inv_mass.assign(inv)
+        self.friction = wp.array(friction, dtype=float)
+        self.added_mass = wp.array(added_mass, dtype=float)
+
+        sim = cfg.sim
+        kwargs = dict(
+            use_mujoco_cpu=self.backend == "mujoco_cpu",
+            separate_worlds=separate,
+            nconmax=sim.nconmax * (1 if separate else n),
+            cone=sim.cone,
+        )
+        if sim.njmax is not None:
+            kwargs["njmax"] = sim.njmax * (1 if separate else n)
+        if sim.iterations is not None:
+            kwargs["iterations"] = sim.iterations
+        if sim.ls_iterations is not None:
+            kwargs["ls_iterations"] = sim.ls_iterations
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=".*nconmax.*")
+            warnings.filterwarnings("ignore", message=".*njmax.*")
+            self.solver = newton.solvers.SolverMuJoCo(model, **kwargs)
+        self.solver.notify_model_changed(newton.ModelFlags.SHAPE_PROPERTIES | newton.ModelFlags.BODY_INERTIAL_PROPERTIES)
+        self.state = model.state()
+        self.control = model.control()
+        newton.eval_fk(model, self.state.joint_q, self.state.joint_qd, self.state)
+
+        # contact forces on [termination, penalized, feet] bodies of every env
+        rows = info.termination_bodies + info.penalized_bodies + info.feet_bodies
+        self.contact_rows = len(rows)
+        self.n_term, self.n_pen, self.n_feet = (
+            len(info.termination_bodies),
+            len(info.penalized_bodies),
+            len(info.feet_bodies),
+        )
+        sensing = [e * info.bodies_per_env + b for e in range(n) for b in rows]
+        self.contact_sensor = SensorContact(model, sensing_bodies=sensing, request_contact_attributes=False)
+        self.contacts = newton.Contacts(self.solver.get_max_contact_count(), 0, device=self.wp_device)
+        self._cpu_diverged = False
+        if self.backend == "mujoco_cpu":
+            import mujoco  # noqa: PLC0415
+
+            self._mj_badqacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+            self._mj_badqacc_count = self.solver.mj_data.warning[self._mj_badqacc].number
+        self.observables = self.solver.observables(
+            kinds=self.contact_sensor.solver_observable_kinds, contacts=self.contacts
+        )
+
+    def _allocate(self, cfg: LocomotionCfg) -> None:
+        n, a, info = self.num_envs, self.num_actions, self.robot
+        f32 = float
+
+        def arr(x, dtype=f32):
+            return wp.array(np.asarray(x), dtype=dtype)
+
+        self._q_index = arr(info.q_index, wp.int32)
+        self._qd_index = arr(info.qd_index, wp.int32)
+        self._default_pos = arr(info.default_dof_pos)
+        self._kp, self._kd, self._effort = arr(info.kp), arr(info.kd), arr(info.effort_limit)
+        self._pos_lower, self._pos_upper = arr(info.pos_lower), arr(info.pos_upper)
+        r = cfg.rewards
+        mid, half = 0.5 * (info.pos_lower + info.pos_upper), 0.5 * (info.pos_upper - info.pos_lower)
+        self._soft_lower = arr(mid - half * r.soft_dof_pos_limit)
+        self._soft_upper = arr(mid + half * r.soft_dof_pos_limit)
+        self._soft_vel = arr(info.velocity_limit * r.soft_dof_vel_limit)
+        self._soft_torque = arr(info.effort_limit * r.soft_torque_limit)
+
+        z = wp.zeros
+        self.actions = z((n, a), dtype=f32)
+        self.last_actions = z((n, a), dtype=f32)
+        self.targets = z((n, a), dtype=f32)
+        self.torques = z((n, a), dtype=f32)
+        self.last_qd = z((n, a), dtype=f32)
+        self.base_pos = z(n, dtype=wp.vec3)
+        self.base_quat = z(n, dtype=wp.quat)
+        self.lin_vel_b = z(n, dtype=wp.vec3)
+        self.ang_vel_b = z(n, dtype=wp.vec3)
+        self.proj_gravity = z(n, dtype=wp.vec3)
+        self.invalid = z(n, dtype=wp.int32)
+        self.commands = z((n, 4), dtype=f32)
+        self.episode_length = z(n, dtype=wp.int32)
+        self.terminated = z(n, dtype=wp.int32)
+        self.time_outs = z(n, dtype=f32)
+        self.dones = z(n, dtype=f32)
+        self.done_mask = z(n, dtype=wp.bool)
+        self.world_mask = z(n + 1, dtype=wp.bool)
+        self.rewards = z(n, dtype=f32)
+        self.term_values = z((n, rew_mod.NUM_TERMS), dtype=f32)
+        self.episode_sums = z((n, rew_mod.NUM_TERMS), dtype=f32)
+        self.feet_air_time = z((n, self.n_feet), dtype=f32)
+        self.last_contacts = z((n, self.n_feet), dtype=wp.int32)
+        self.counts = z(3, dtype=wp.int32)
+        self.nan_actions = z(1, dtype=wp.int32)
+        self.ground_z = z(n, dtype=f32)
+        self._empty_heights = z((n, 0), dtype=f32)
+        self._env_origins_wp = wp.from_torch(self.env_origins.contiguous(), dtype=wp.vec3)
+
+        weights = np.array([getattr(r, t) for t in rew_mod.REWARD_TERMS], np.float32) * self.dt
+        self.reward_weights = arr(weights)
+        self.reward_names = [t for t, w in zip(rew_mod.REWARD_TERMS, weights, strict=True) if w != 0.0]
+        self._reward_cols = [i for i, w in enumerate(weights) if w != 0.0]
+
+        self.num_obs = obs_dim = 12 + 3 * a + self.num_heights
+        self.num_privileged_obs = obs_dim + (2 + self.n_feet if cfg.observations.privileged else 0)
+        self._noise_vec = arr(obs_mod.noise_vector(cfg, a, self.num_heights))
+        self._obs = [z((n, self.num_obs), dtype=f32) for _ in range(2)]
+        self._critic = [z((n, self.num_privileged_obs), dtype=f32) for _ in range(2)]
+        self._obs_dicts = [
+            TensorDict(
+                {"policy": wp.to_torch(self._obs[i]), "critic": wp.to_torch(self._critic[i])},
+                batch_size=[n],
+                device=self.torch_device,
+            )
+            for i in range(2)
+        ]
+        self._obs_slot = 0
+
+        # torch views (zero-copy)
+        t = wp.to_torch
+        self.rew_buf = t(self.rewards)
+        self.reset_buf = t(self.dones)
+        self.time_out_buf = t(self.time_outs)
+        self._episode_length_t = t(self.episode_length)
+        self.commands_t = t(self.commands)
+        self.base_pos_t = t(self.base_pos)
+        self.base_quat_t = t(self.base_quat)
+        self._episode_sums_t = t(self.episode_sums)
+        self._counts_t = t(self.counts)
+        self._nan_actions_t = t(self.nan_actions)
+        self._ground_z_t = t(self.ground_z)
+        self._ep_means = torch.zeros(len(self._reward_cols), device=self.torch_device)
+        self._ep_means_cols = torch.tensor(self._reward_cols, device=self.torch_device, dtype=torch.long)
+        self.extras: dict = {}
+
+    def _setup_physics_graph(self) -> None:
+        self._graph = None
+        dev = self.wp_device
+        if not (dev.is_cuda and self.cfg.sim.use_cuda_graph and dev.is_mempool_enabled):
+            return
+        q0 = wp.clone(self.state.joint_q)
+        qd0 = wp.clone(self.state.joint_qd)
+        self._physics()  # warm-up: lets the solver allocate its lazy buffers before capture
+        with wp.ScopedCapture(device=dev) as capture:
+            self._physics()
+        self._graph = capture.graph
+        wp.copy(self.state.joint_q, q0)
+        wp.copy(self.state.joint_qd, qd0)
+
+    # ---------------------------------------------------------------- rsl-rl VecEnv
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        """Steps since each env's last reset, (N,) int32, a view of the device buffer."""
+        return self._episode_length_t
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        # rsl-rl assigns a new tensor (random initial episode lengths); copy into the shared buffer
+        self._episode_length_t.copy_(torch.as_tensor(value, device=self.torch_device))
+
+    def get_observations(self) -> TensorDict:
+        return self._obs_dicts[self._obs_slot]
+
+    @property
+    def body_q(self) -> torch.Tensor:
+        """World transforms of every body, (N, bodies_per_env, 7) [px, py, pz, qx, qy, qz, qw], a view."""
+        return wp.to_torch(self.state.body_q).view(self.num_envs, self.robot.bodies_per_env, 7)
+
+    @property
+    def joint_q(self) -> torch.Tensor:
+        """Joint coordinates (N, coords_per_env): free-joint pose (7) then actuated joints; a view."""
+        return wp.to_torch(self.state.joint_q).view(self.num_envs, self.robot.coords_per_env)
+
+    @property
+    def joint_qd(self) -> torch.Tensor:
+        return wp.to_torch(self.state.joint_qd).view(self.num_envs, self.robot.dofs_per_env)
+
+    def _check_actions(self, actions) -> torch.Tensor:
+        if not isinstance(actions, torch.Tensor):
+            raise TypeError(f"actions must be a torch.Tensor, got {type(actions).__name__}")
+        if actions.dtype != torch.float32:
+            raise TypeError(f"actions must be float32, got {actions.dtype}")
+        if tuple(actions.shape) != (self.num_envs, self.num_actions):
+            raise ValueError(
+                f"actions must have shape ({self.num_envs}, {self.num_actions}), got {tuple(actions.shape)}"
+            )
+        if actions.device != self.torch_device:
+            actions = actions.to(self.torch_device)
+        return actions.detach().contiguous()
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        actions = self._check_actions(actions)
+        with wp.ScopedDevice(self.wp_device):
+            self._tic()
+            wp.launch(
+                process_actions_kernel,
+                dim=(self.num_envs, self.num_actions),
+                inputs=[
+                    wp.from_torch(actions, return_ctype=True),
+                    self.cfg.control.clip_actions,
+                    self.cfg.control.action_scale,
+                    self._default_pos,
+                ],
+                outputs=[self.actions, self.targets, self.nan_actions],
+            )
+            if self._graph is not None:
+                wp.capture_launch(self._graph)
+            else:
+                self._physics()
+            self._toc("physics")
+            self._post_physics()
+        return self.get_observations(), self.rew_buf, self.reset_buf, self.extras
+
+    def reset(self) -> tuple[TensorDict, dict]:
+        """Reset all envs (also done at construction). Restarts the random streams, so the same seed
+        and the same actions give the same trajectory after every reset()."""
+        self._counter = 0
+        self.common_step_counter = 0
+        with wp.ScopedDevice(self.wp_device):
+            self.solver.reset(self.state, flags=0)  # clear MuJoCo's warm start of every world
+            self.done_mask.fill_(True)
+            self.world_mask.fill_(True)
+            self.reset_buf.fill_(1.0)
+            self.invalid.zero_()
+            self._reset_done(first=True)
+            self._refresh_root_state()
+            self._update_commands()
+            self._compute_observations()
+            self.reset_buf.zero_()
+            self.time_out_buf.zero_()
+        self.extras = {"time_outs": self.time_out_buf, "log": {}}
+        return self.get_observations(), self.extras
+
+    def refresh(self) -> TensorDict:
+        """Recompute root state and observations from the current Newton state (after editing
+        `joint_q` / `joint_qd` / `commands_t` by hand); steps no physics. Returns the observations."""
+        with wp.ScopedDevice(self.wp_device):
+            newton.eval_fk(self.model, self.state.joint_q, self.state.joint_qd, self.state)
+            self._refresh_root_state()
+            self._compute_observations()
+        return self.get_observations()
+
+    # ---------------------------------------------------------------- phases
+    def _physics(self) -> None:
+        """`decimation` PD + solver steps; the last one exports contacts and updates the contact sensor."""
+        n, a, info = self.num_envs, self.num_actions, self.robot
+        for i in range(self.decimation):
+            wp.launch(
+                pd_torque_kernel,
+                dim=(n, a),
+                inputs=[
+                    self.state.joint_q,
+                    self.state.joint_qd,
+                    self.targets,
+                    self._q_index,
+                    self._qd_index,
+                    info.coords_per_env,
+                    info.dofs_per_env,
+                    self._kp,
+                    self._kd,
+                    self._effort,
+                ],
+                outputs=[self.control.joint_f, self.torques],
+            )
+            last = i == self.decimation - 1
+            self.solver.step(
+                self.state,
+                self.state,
+                self.control,
+                self.contacts if last else None,
+                self.sim_dt,
+                observables=self.observables if last else None,
+            )
+        self.contact_sensor.update(self.state, self.contacts, observables=self.observables)
+        if self.backend == "mujoco_cpu":
+            # C MuJoCo answers a diverged step by resetting its whole MjData, i.e. every env of the
+            # shared world; flag them all so they are reset and counted like non-finite states
+            warn = self.solver.mj_data.warning[self._mj_badqacc].number
+            self._cpu_diverged = warn != self._mj_badqacc_count
+            self._mj_badqacc_count = warn
+
+    def _refresh_root_state(self) -> None:
+        info = self.robot
+        wp.launch(
+            root_state_kernel,
+            dim=self.num_envs,
+            inputs=[self.state.joint_q, self.state.joint_qd, info.coords_per_env, info.dofs_per_env, MAX_ABS_STATE],
+            outputs=[self.base_pos, self.base_quat, self.lin_vel_b, self.ang_vel_b, self.proj_gravity, self.invalid],
+        )
+
+    def _next_seed(self, stream: int) -> int:
+        self._counter += 1
+        return _seed_mix(self.seed, stream, self._counter)
+
+    def _post_physics(self) -> None:
+        self.common_step_counter += 1
+        self._tic()
+        self._refresh_root_state()
+        if self._cpu_diverged:
+            self.invalid.fill_(1)
+        wp.launch(
+            termination_kernel,
+            dim=self.num_envs,
+            inputs=[
+                self.contact_sensor.total_force,
+                self.contact_rows,
+                self.n_term,
+                self.invalid,
+                self.max_episode_length,
+            ],
+            outputs=[
+                self.episode_length,
+                self.terminated,
+                self.time_outs,
+                self.dones,
+                self.done_mask,
+                self.world_mask,
+                self.counts,
+            ],
+        )
+        if self.scanner is not None and self.cfg.rewards.base_height != 0.0:
+            heights = self.scanner.sample(self.base_pos_t, self.base_quat_t)
+            torch.mean(heights, dim=1, out=self._ground_z_t)
+        self._compute_rewards()
+        self._toc("rewards")
+        self._log_episodes()
+        self._reset_done(first=False)
+        if self.cfg.domain_rand.push_robots:
+            interval = max(1, int(round(self.cfg.domain_rand.push_interval_s / self.dt)))
+            if self.common_step_counter % interval == 0:
+                wp.launch(
+                    push_kernel,
+                    dim=self.num_envs,
+                    inputs=[
+                        self._next_seed(self._S_PUSH),
+                        self.cfg.domain_rand.max_push_vel_xy,
+                        self.robot.dofs_per_env,
+                    ],
+                    outputs=[self.state.joint_qd],
+                )
+        self._refresh_root_state()
+        self._update_commands()
+        self._toc("resets")
+        self._compute_observations()
+        self._toc("observations")
+
+    def _compute_rewards(self) -> None:
+        info, r = self.robot, self.cfg.rewards
+        wp.launch(
+            rew_mod.reward_kernel,
+            dim=self.num_envs,
+            inputs=[
+                self.reward_weights,
+                self.lin_vel_b,
+                self.ang_vel_b,
+                self.proj_gravity,
+                self.base_pos,
+                self.ground_z,
+                self.commands,
+                self.state.joint_q,
+                self.state.joint_qd,
+                self._q_index,
+                self._qd_index,
+                info.coords_per_env,
+                info.dofs_per_env,
+                self._default_pos,
+                self._soft_lower,
+                self._soft_upper,
+                self._soft_vel,
+                self._soft_torque,
+                self.torques,
+                self.actions,
+                self.last_actions,
+                self.last_qd,
+                self.contact_sensor.total_force,
+                self.contact_rows,
+                self.n_term,
+                self.n_pen,
+                self.n_feet,
+                self.terminated,
+                self.invalid,
+                self.feet_air_time,
+                self.last_contacts,
+                r.tracking_sigma,
+                r.base_height_target,
+                r.max_contact_force,
+                r.feet_air_time_target,
+                self.dt,
+                int(r.only_positive_rewards),
+            ],
+            outputs=[self.rewards, self.term_values, self.episode_sums],
+        )
+
+    def _log_episodes(self) -> None:
+        """extras["log"]: per-term mean episode sums (per second) of the episodes that ended; device tensors."""
+        done = self.reset_buf
+        count = done.sum()
+        if self._reward_cols:
+            sums = done @ self._episode_sums_t.index_select(1, self._ep_means_cols)
+            means = sums / (count.clamp(min=1.0) * self.cfg.env.episode_length_s)
+            # keep the last value while no episode ends, so the logged mean is not biased towards 0
+            self._ep_means = torch.where(count > 0, means, self._ep_means)
+        log = {f"Episode_Reward/{name}": v for name, v in zip(self.reward_names, self._ep_means.unbind(), strict=True)}
+        counts = self._counts_t.to(torch.float32)
+        log["Episode_Termination/base_contact"] = counts[0]
+        log["Episode_Termination/time_out"] = counts[1]
+        log["Metrics/nonfinite_resets"] = counts[2]
+        log["Metrics/nan_action_entries"] = self._nan_actions_t[0].to(torch.float32)
+        if self.curriculum is not None:
+            log["Curriculum/terrain_level"] = self.curriculum.mean_level()
+        self.counts.zero_()
+        self.nan_actions.zero_()
+        self.extras = {"time_outs": self.time_out_buf if self.cfg.env.send_timeouts else None, "log": log}
+        if self.extras["time_outs"] is None:
+            del self.extras["time_outs"]
+
+    def _reset_done(self, first: bool) -> None:
+        """Reset the envs flagged in done_mask, on the device (no index lists, no host sync)."""
+        info, init = self.robot, self.cfg.init_state
+        if self.curriculum is not None and not first:
+            self._update_curriculum()
+        wp.launch(
+            reset_kernel,
+            dim=self.num_envs,
+            inputs=[
+                self.done_mask,
+                self._next_seed(self._S_RESET),
+                self._env_origins_wp,
+                wp.vec3(*init.pos),
+                wp.quat(*init.rot),
+                float(self.xy_range),
+                init.base_vel_range,
+                init.joint_pos_scale_range[0],
+                init.joint_pos_scale_range[1],
+                self._default_pos,
+                self._pos_lower,
+                self._pos_upper,
+                self._q_index,
+                info.coords_per_env,
+                info.dofs_per_env,
+            ],
+            outputs=[
+                self.state.joint_q,
+                self.state.joint_qd,
+                self.control.joint_f,
+                self.last_actions,
+                self.last_qd,
+                self.feet_air_time,
+                self.last_contacts,
+                self.episode_length,
+                self.episode_sums,
+            ],
+        )
+        newton.eval_fk(self.model, self.state.joint_q, self.state.joint_qd, self.state, mask=self.done_mask)
+        if self.backend == "warp":
+            # clear MuJoCo's warm start etc. of the reset worlds; flags=0 leaves our joint state alone
+            self.solver.reset(self.state, world_mask=self.world_mask, flags=0)
+
+    def _update_curriculum(self) -> None:
+        cur = self.curriculum
+        done = self.reset_buf > 0
+        dist = torch.linalg.vector_norm(self.base_pos_t[:, :2] - self.env_origins[:, :2], dim=1)
+        cmd_dist = torch.linalg.vector_norm(self.commands_t[:, :2], dim=1) * self.cfg.env.episode_length_s
+        if cur.curriculum:
+            # all envs at once; envs not done get distances that leave their level unchanged
+            zero = torch.zeros_like(dist)
+            cur.update(self._all_ids(), torch.where(done, dist, zero), torch.where(done, cmd_dist, zero))
+        else:
+            level = torch.randint(0, cur.num_levels, done.shape, generator=cur.generator, device=cur.device)
+            cur.levels.copy_(torch.where(done, level, cur.levels))
+            cur.env_origins.copy_(cur.tile_origins[cur.levels, cur.types])
+
+    def _all_ids(self) -> torch.Tensor:
+        if not hasattr(self, "_all_ids_t"):
+            self._all_ids_t = torch.arange(self.num_envs, device=self.torch_device)
+        return self._all_ids_t
+
+    def _update_commands(self) -> None:
+        """Resample commands of envs in done_mask or at the resampling period; heading -> yaw rate."""
+        c = self.cfg.commands
+        rng = c.ranges
+        resample_steps = max(1, int(round(c.resampling_time / self.dt)))
+        wp.launch(
+            cmd_mod.command_kernel,
+            dim=self.num_envs,
+            inputs=[
+                self.done_mask,
+                self.episode_length,
+                resample_steps,
+                self.base_quat,
+                wp.vec2(*rng.lin_vel_x),
+                wp.vec2(*rng.lin_vel_y),
+                wp.vec2(*rng.ang_vel_yaw),
+                wp.vec2(*rng.heading),
+                c.small_command_threshold,
+                int(c.heading_command),
+                c.heading_stiffness,
+                self._next_seed(self._S_CMD),
+            ],
+            outputs=[self.commands],
+        )
+
+    def _compute_observations(self) -> None:
+        self._obs_slot ^= 1
+        info, o = self.robot, self.cfg.observations
+        sc = o.scales
+        heights = self._empty_heights
+        if self.scanner is not None:
+            sampled = self.scanner.sample(self.base_pos_t, self.base_quat_t)  # same tensor every call
+            if getattr(self, "_heights_src", None) is not sampled:
+                self._heights_src, self._heights_wp = sampled, wp.from_torch(sampled)
+            heights = self._heights_wp
+        wp.launch(
+            obs_mod.observation_kernel,
+            dim=self.num_envs,
+            inputs=[
+                self.lin_vel_b,
+                self.ang_vel_b,
+                self.proj_gravity,
+                self.base_pos,
+                self.commands,
+                self.state.joint_q,
+                self.state.joint_qd,
+                self._q_index,
+                self._qd_index,
+                info.coords_per_env,
+                info.dofs_per_env,
+                self._default_pos,
+                self.actions,
+                heights,
+                self.num_heights,
+                o.height_offset,
+                sc.lin_vel,
+                sc.ang_vel,
+                sc.dof_pos,
+                sc.dof_vel,
+                sc.height_measurements,
+                o.clip_observations,
+                self._noise_vec,
+                self._next_seed(self._S_NOISE),
+                self.friction,
+                self.added_mass,
+                self.contact_sensor.total_force,
+                self.contact_rows,
+                self.n_term + self.n_pen,
+                self.n_feet,
+                int(o.privileged),
+            ],
+            outputs=[self._obs[self._obs_slot], self._critic[self._obs_slot]],
+        )
+
+    # ---------------------------------------------------------------- profiling
+    def _tic(self) -> None:
+        if self.profile:
+            wp.synchronize_device(self.wp_device)
+            self._t0 = time.perf_counter()
+
+    def _toc(self, name: str) -> None:
+        if self.profile:
+            wp.synchronize_device(self.wp_device)
+            t = time.perf_counter()
+            self.timers[name] += t - self._t0
+            self._t0 = t
+
+    def close(self) -> None:
+        """Nothing to release explicitly; kept for VecEnv-style callers."""

@@ -1,0 +1,129 @@
+"""Observation layout (legged_gym) and the kernel that writes the policy and critic groups.
+
+Policy row: [lin_vel_b*2 (3), ang_vel_b*0.25 (3), projected gravity (3), commands*(2, 2, 0.25) (3),
+(q - q_default) (A), qd*0.05 (A), actions (A), heights (K, optional)]; 48 for the A1 on a plane,
+235 with the 187-point scan. Uniform noise U(-1, 1) * noise_vec is added to the policy row only.
+Critic row: the same terms without noise, then privileged terms: friction, added base mass and
+one contact flag per foot.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from .config import LocomotionCfg
+
+
+def policy_layout(num_actions: int, num_heights: int) -> list[tuple[str, int]]:
+    """(name, width) of each policy observation slice, in order."""
+    a = num_actions
+    layout = [("lin_vel", 3), ("ang_vel", 3), ("gravity", 3), ("commands", 3), ("dof_pos", a), ("dof_vel", a)]
+    layout.append(("actions", a))
+    if num_heights:
+        layout.append(("heights", num_heights))
+    return layout
+
+
+def privileged_layout(num_feet: int) -> list[tuple[str, int]]:
+    return [("friction", 1), ("added_mass", 1), ("foot_contact", num_feet)]
+
+
+def noise_vector(cfg: LocomotionCfg, num_actions: int, num_heights: int) -> np.ndarray:
+    """Per-element noise amplitude of the policy row (legged_gym `_get_noise_scale_vec`)."""
+    ns, sc = cfg.noise.scales, cfg.observations.scales
+    level = cfg.noise.noise_level if cfg.noise.add_noise else 0.0
+    per = {
+        "lin_vel": ns.lin_vel * sc.lin_vel,
+        "ang_vel": ns.ang_vel * sc.ang_vel,
+        "gravity": ns.gravity,
+        "commands": 0.0,
+        "dof_pos": ns.dof_pos * sc.dof_pos,
+        "dof_vel": ns.dof_vel * sc.dof_vel,
+        "actions": 0.0,
+        "heights": ns.height_measurements * sc.height_measurements,
+    }
+    parts = [np.full(w, per[name] * level, np.float32) for name, w in policy_layout(num_actions, num_heights)]
+    return np.concatenate(parts)
+
+
+@wp.kernel
+def observation_kernel(
+    lin_vel_b: wp.array[wp.vec3],
+    ang_vel_b: wp.array[wp.vec3],
+    proj_gravity: wp.array[wp.vec3],
+    base_pos: wp.array[wp.vec3],
+    commands: wp.array2d[float],
+    joint_q: wp.array[float],
+    joint_qd: wp.array[float],
+    q_index: wp.array[wp.int32],
+    qd_index: wp.array[wp.int32],
+    coords_per_env: int,
+    dofs_per_env: int,
+    default_pos: wp.array[float],
+    actions: wp.array2d[float],
+    heights: wp.array2d[float],  # (N, K) terrain heights at the scan points; K may be 0
+    num_heights: int,
+    height_offset: float,
+    scale_lin: float,
+    scale_ang: float,
+    scale_dof_pos: float,
+    scale_dof_vel: float,
+    scale_height: float,
+    clip: float,
+    noise_vec: wp.array[float],
+    seed: int,
+    friction: wp.array[float],
+    added_mass: wp.array[float],
+    contact_force: wp.array[wp.vec3],
+    contact_rows: int,
+    feet_row0: int,
+    n_feet: int,
+    privileged: int,
+    # outputs
+    policy: wp.array2d[float],
+    critic: wp.array2d[float],
+):
+    e = wp.tid()
+    rng = wp.rand_init(seed, e)
+    na = q_index.shape[0]
+    v = lin_vel_b[e]
+    w = ang_vel_b[e]
+    g = proj_gravity[e]
+    k = int(0)
+    for i in range(3):
+        critic[e, k + i] = v[i] * scale_lin
+        critic[e, k + 3 + i] = w[i] * scale_ang
+        critic[e, k + 6 + i] = g[i]
+    critic[e, 9] = commands[e, 0] * scale_lin
+    critic[e, 10] = commands[e, 1] * scale_lin
+    critic[e, 11] = commands[e, 2] * scale_ang
+    k = 12
+    qb = e * coords_per_env
+    qdb = e * dofs_per_env
+    for j in range(na):
+        critic[e, k + j] = (joint_q[qb + q_index[j]] - default_pos[j]) * scale_dof_pos
+        critic[e, k + na + j] = joint_qd[qdb + qd_index[j]] * scale_dof_vel
+        critic[e, k + 2 * na + j] = actions[e, j]
+    k = 12 + 3 * na
+    bz = base_pos[e][2]
+    for h in range(num_heights):
+        critic[e, k + h] = wp.clamp(bz - height_offset - heights[e, h], -1.0, 1.0) * scale_height
+    n_pol = k + num_heights
+    # noisy, clipped policy copy; clip the critic too
+    for i in range(n_pol):
+        x = critic[e, i]
+        amp = noise_vec[i]
+        y = x
+        if amp != 0.0:
+            y = x + (2.0 * wp.randf(rng) - 1.0) * amp
+        policy[e, i] = wp.clamp(y, -clip, clip)
+        critic[e, i] = wp.clamp(x, -clip, clip)
+    if privileged != 0:
+        critic[e, n_pol] = friction[e]
+        critic[e, n_pol + 1] = added_mass[e]
+        for f in range(n_feet):
+            c = float(0.0)
+            if contact_force[e * contact_rows + feet_row0 + f][2] > 1.0:
+                c = 1.0
+            critic[e, n_pol + 2 + f] = c

@@ -1,0 +1,126 @@
+"""Task registry: `make(name, num_envs, device, **overrides)` and `list()`.
+
+A task is a function returning a fresh `LocomotionCfg`. Overrides are dotted keys
+(`make("a1", **{"rewards.torques": -2e-4})`) or nested dicts (`rewards={"torques": -2e-4}`);
+an unknown key raises a KeyError that names the closest valid keys.
+"""
+
+from __future__ import annotations
+
+import builtins
+import dataclasses
+import difflib
+from collections.abc import Callable
+from typing import Any
+
+from .config import LocomotionCfg, resolve_timing, validate
+
+_TASKS: dict[str, Callable[[], LocomotionCfg]] = {}
+
+# short top-level spellings accepted by make() / get_cfg()
+ALIASES = {"policy_hz": "sim.policy_hz", "seed": "env.seed", "num_envs": "env.num_envs"}
+
+
+def register(name: str, cfg_fn: Callable[[], LocomotionCfg]) -> None:
+    """Register a task; `cfg_fn()` must return a new config every call."""
+    if name in _TASKS:
+        raise ValueError(f"task {name!r} is already registered")
+    _TASKS[name] = cfg_fn
+
+
+def list() -> builtins.list[str]:  # noqa: A001 - the issue names it tasks.list()
+    """Names of the registered tasks, sorted."""
+    return sorted(_TASKS)
+
+
+def get_cfg(name: str, **overrides: Any) -> LocomotionCfg:
+    """The resolved, validated config of task `name` with `overrides` applied."""
+    if name not in _TASKS:
+        close = difflib.get_close_matches(name, _TASKS, n=3)
+        hint = f" (did you mean {', '.join(map(repr, close))}?)" if close else ""
+        raise KeyError(f"unknown task {name!r}{hint}; registered tasks: {', '.join(list())}")
+    cfg = _TASKS[name]()
+    apply_overrides(cfg, {ALIASES.get(k, k): v for k, v in overrides.items()})
+    resolve_timing(cfg)
+    validate(cfg)
+    return cfg
+
+
+def make(name: str, num_envs: int | None = None, device: str | None = None, **overrides: Any):
+    """Build the environment of task `name` (a `tasks.LocomotionEnv`)."""
+    from .env import LocomotionEnv  # noqa: PLC0415 - keeps `import tasks` light (no Newton import)
+
+    if num_envs is not None:
+        overrides["env.num_envs"] = num_envs
+    cfg = get_cfg(name, **overrides)
+    return LocomotionEnv(cfg, device=device)
+
+
+def _valid_keys(obj: Any, prefix: str = "") -> builtins.list[str]:
+    keys = []
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        keys.append(prefix + f.name)
+        if dataclasses.is_dataclass(value):
+            keys.extend(_valid_keys(value, prefix + f.name + "."))
+    return keys
+
+
+def _coerce(key: str, old: Any, new: Any) -> Any:
+    if isinstance(old, bool) and not isinstance(new, bool):
+        raise TypeError(f"override {key!r} expects a bool, got {new!r}")
+    if isinstance(old, float) and isinstance(new, int) and not isinstance(new, bool):
+        return float(new)
+    if isinstance(old, tuple) and isinstance(new, builtins.list):
+        return tuple(new)
+    if isinstance(old, int) and not isinstance(old, bool) and isinstance(new, float):
+        if not new.is_integer():
+            raise TypeError(f"override {key!r} expects an int, got {new!r}")
+        return int(new)
+    return new
+
+
+def apply_overrides(cfg: LocomotionCfg, overrides: dict[str, Any]) -> None:
+    """Set config fields in place from dotted keys or nested dicts."""
+    flat: dict[str, Any] = {}
+
+    def flatten(prefix: str, value: Any, target: Any) -> None:
+        # nested dicts address nested dataclasses; a dict aimed at a dict-valued field replaces it
+        if isinstance(value, dict) and dataclasses.is_dataclass(target):
+            for k, v in value.items():
+                sub = getattr(target, k, None) if hasattr(target, k) else None
+                flatten(f"{prefix}.{k}" if prefix else k, v, sub)
+        else:
+            flat[prefix] = value
+
+    for key, value in overrides.items():
+        target = cfg
+        for part in key.split("."):
+            target = getattr(target, part, None) if dataclasses.is_dataclass(target) else None
+        flatten(key, value, target)
+
+    valid = _valid_keys(cfg)
+    for key, value in flat.items():
+        parts = key.split(".")
+        obj: Any = cfg
+        for i, part in enumerate(parts):
+            last = i == len(parts) - 1
+            if isinstance(obj, dict):
+                if last:
+                    obj[part] = value
+                    break
+                if part not in obj:
+                    raise KeyError(f"unknown override key {key!r}: {'.'.join(parts[: i + 1])!r} is not set")
+                obj = obj[part]
+                continue
+            if not dataclasses.is_dataclass(obj) or part not in {f.name for f in dataclasses.fields(obj)}:
+                close = difflib.get_close_matches(key, valid, n=3, cutoff=0.5)
+                hint = f"; closest valid keys: {', '.join(close)}" if close else ""
+                raise KeyError(f"unknown override key {key!r}{hint}")
+            if last:
+                old = getattr(obj, part)
+                if dataclasses.is_dataclass(old) and not dataclasses.is_dataclass(value):
+                    raise TypeError(f"override {key!r} names a config group; set its fields instead")
+                setattr(obj, part, _coerce(key, old, value))
+            else:
+                obj = getattr(obj, part)

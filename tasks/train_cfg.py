@@ -1,0 +1,64 @@
+"""Training configuration: typed dataclasses read by tools/train.py through OmegaConf.
+
+Top-level keys (`task`, `num_envs`, `actor`, `timesteps`, ...) live in `TrainCfg`; PPO's in `PPOCfg`
+(`ppo.learning_rate=1e-4`); any other dotted key addresses the task's `LocomotionCfg`
+(`rewards.torques=-2e-4`). Defaults are legged_gym's `LeggedRobotCfgPPO`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+ACTORS = ("popsan", "mlp")
+
+
+@dataclass
+class PPOCfg:
+    num_steps_per_env: int = 24
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    learning_rate: float = 1e-3
+    schedule: str = "adaptive"  # "adaptive" (KL-driven) or "fixed"
+    desired_kl: float = 0.01
+    clip_param: float = 0.2
+    entropy_coef: float = 0.01
+    value_loss_coef: float = 1.0
+    use_clipped_value_loss: bool = True
+    gamma: float = 0.99
+    lam: float = 0.95
+    max_grad_norm: float = 1.0
+
+
+@dataclass
+class PolicyCfg:
+    """Actor and critic networks. The PopSAN fields apply when actor=popsan."""
+
+    actor_hidden_dims: list[int] = field(default_factory=lambda: [512, 256, 128])
+    critic_hidden_dims: list[int] = field(default_factory=lambda: [512, 256, 128])
+    init_noise_std: float = 1.0
+    pop_dim: int = 10
+    mean_range: list[float] = field(default_factory=lambda: [-5.0, 5.0])
+    encoder_std: float = math.sqrt(0.15)
+    encoding: str = "deterministic"
+    decoder_tanh: bool = False
+    backend: str = "warp"
+
+
+@dataclass
+class TrainCfg:
+    task: str = "a1_flat"
+    num_envs: int | None = None  # None: 4096 on a GPU, 16 on the CPU (C MuJoCo set-up grows fast with envs)
+    actor: str = "popsan"  # popsan (spiking) or mlp (the ANN baseline)
+    timesteps: int = 5  # PopSAN simulation steps T per action
+    seed: int = 1
+    max_iterations: int | None = None  # None: 1500 on a GPU, 3 on the CPU
+    device: str = "auto"  # auto: cuda:0 when available, else cpu
+    policy_hz: float | None = None  # re-derives sim dt and decimation (500 -> dt 0.002, decimation 1)
+    run_name: str = ""
+    resume: str | None = None  # a run directory (or a checkpoint file) to continue
+    log_root: str = "runs"
+    save_interval: int = 50  # iterations between checkpoints (a killed run loses at most this many)
+    multi_gpu: bool = False
+    ppo: PPOCfg = field(default_factory=PPOCfg)
+    policy: PolicyCfg = field(default_factory=PolicyCfg)

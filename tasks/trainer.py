@@ -1,0 +1,196 @@
+"""PPO training loop over a `LocomotionEnv`: rsl-rl's PPO, our logging and atomic checkpoints.
+
+The loop is rsl-rl's OnPolicyRunner loop without its per-step host copies: episode statistics are
+accumulated on the device and read once per iteration, when the console line and the TensorBoard
+scalars are written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import math
+import os
+import sys
+import time
+
+import torch
+from rsl_rl.algorithms import PPO
+
+from . import checkpoint
+from .train_cfg import TrainCfg
+
+POPSAN_ACTOR = "warp_snn.rsl_rl_actor:PopSANActorModel"
+
+
+def rsl_rl_config(train: TrainCfg) -> dict:
+    """The rsl-rl 5.5 runner/algorithm dict for `train`."""
+    p = train.policy
+    distribution = {"class_name": "GaussianDistribution", "init_std": p.init_noise_std}
+    if train.actor == "popsan":
+        actor = {"class_name": POPSAN_ACTOR, "hidden_dims": list(p.actor_hidden_dims), "pop_dim": p.pop_dim,
+                 "timesteps": train.timesteps, "mean_range": list(p.mean_range), "std_init": p.encoder_std,
+                 "encoding": p.encoding, "decoder_tanh": p.decoder_tanh, "backend": p.backend,
+                 "distribution_cfg": distribution}
+    else:
+        actor = {"class_name": "MLPModel", "hidden_dims": list(p.actor_hidden_dims), "activation": "elu",
+                 "distribution_cfg": distribution}
+    ppo = dataclasses.asdict(train.ppo)
+    steps = ppo.pop("num_steps_per_env")
+    return {
+        "num_steps_per_env": steps,
+        "save_interval": train.save_interval,
+        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+        "algorithm": {"class_name": "PPO", **ppo},
+        "actor": actor,
+        "critic": {"class_name": "MLPModel", "hidden_dims": list(p.critic_hidden_dims), "activation": "elu"},
+        "multi_gpu": None,
+        "run_name": train.run_name,
+    }
+
+
+class EpisodeStats:
+    """Device-side sums of finished episodes' return and length, and of the env's log entries."""
+
+    def __init__(self, num_envs: int, device):
+        self.device = device
+        self.returns = torch.zeros(num_envs, device=device)
+        self.lengths = torch.zeros(num_envs, device=device)
+        self.reset_window()
+
+    def reset_window(self) -> None:
+        self.done_return = torch.zeros((), device=self.device)
+        self.done_length = torch.zeros((), device=self.device)
+        self.done_count = torch.zeros((), device=self.device)
+        self.logs: dict[str, list] = {}
+
+    def step(self, rewards, dones, extras) -> None:
+        self.returns += rewards
+        self.lengths += 1
+        done = dones.to(self.returns.dtype)
+        self.done_return += (self.returns * done).sum()
+        self.done_length += (self.lengths * done).sum()
+        self.done_count += done.sum()
+        keep = 1.0 - done
+        self.returns *= keep
+        self.lengths *= keep
+        for key, value in extras.get("log", {}).items():
+            value = value.float().mean() if isinstance(value, torch.Tensor) else torch.tensor(float(value))
+            entry = self.logs.setdefault(key, [torch.zeros((), device=self.device), 0])
+            entry[0] += value.to(self.device)
+            entry[1] += 1
+
+    def summary(self) -> dict[str, float]:
+        """Means over the window (one host sync)."""
+        out = {}
+        count = float(self.done_count)
+        if count > 0:
+            out["Train/mean_reward"] = float(self.done_return) / count
+            out["Train/mean_episode_length"] = float(self.done_length) / count
+        for key, (total, n) in self.logs.items():
+            name = key.lstrip("/") if "/" in key else f"Episode/{key}"
+            out[name] = float(total) / max(n, 1)
+        return out
+
+
+class Trainer:
+    def __init__(self, train: TrainCfg, task_cfg, env, log_dir: str | None, resume_payload: dict | None = None):
+        self.train, self.task_cfg, self.env = train, task_cfg, env
+        self.device = train.device
+        self.log_dir = log_dir
+        self.rsl_cfg = rsl_rl_config(train)
+        obs = env.get_observations()
+        self.alg: PPO = PPO.construct_algorithm(obs, env, self.rsl_cfg, self.device)
+        self.iteration = 0
+        if resume_payload is not None:
+            self.alg.load(resume_payload, None, strict=True)
+            self.iteration = int(resume_payload["iter"])
+        self.writer = None
+        if log_dir is not None:
+            from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415
+
+            os.makedirs(log_dir, exist_ok=True)
+            self.writer = SummaryWriter(log_dir=log_dir, flush_secs=10)
+        self.last_checkpoint: str | None = None
+
+    @property
+    def actor(self):
+        return self.alg.get_policy()
+
+    def config_dict(self) -> dict:
+        return {"train": dataclasses.asdict(self.train), "task": dataclasses.asdict(self.task_cfg)}
+
+    def save(self) -> str:
+        payload = self.alg.save()
+        payload["iter"] = self.iteration
+        payload["config"] = self.config_dict()
+        payload["infos"] = {"obs_dim": self.actor.obs_dim, "num_actions": self.env.num_actions}
+        path = os.path.join(self.log_dir, f"model_{self.iteration}.pt")
+        checkpoint.save_atomic(payload, path)
+        self.last_checkpoint = path
+        return path
+
+    def _sync(self) -> None:
+        if str(self.device).startswith("cuda"):
+            torch.cuda.synchronize(self.device)
+
+    def learn(self, max_iterations: int | None = None) -> None:
+        total = self.train.max_iterations if max_iterations is None else max_iterations
+        steps = self.rsl_cfg["num_steps_per_env"]
+        env = self.env
+        obs = env.get_observations().to(self.device)
+        self.alg.train_mode()
+        stats = EpisodeStats(env.num_envs, self.device)
+        start_it, wall_start = self.iteration, time.perf_counter()
+        while self.iteration < total:
+            t0 = time.perf_counter()
+            with torch.inference_mode():
+                for _ in range(steps):
+                    actions = self.alg.act(obs)
+                    obs, rewards, dones, extras = env.step(actions)
+                    self.alg.process_env_step(obs, rewards, dones, extras)
+                    stats.step(rewards, dones, extras)
+                self.alg.compute_returns(obs)
+            self._sync()
+            t1 = time.perf_counter()
+            losses = self.alg.update()
+            self._sync()
+            t2 = time.perf_counter()
+            self.iteration += 1
+            self._log(losses, stats, t1 - t0, t2 - t1, steps, start_it, total, wall_start)
+            stats.reset_window()
+            if self.log_dir is not None and (self.iteration % self.train.save_interval == 0 or self.iteration == total):
+                self.save()
+        if self.writer is not None:
+            self.writer.flush()
+
+    def _log(self, losses, stats, collect, learn, steps, start_it, total, wall_start) -> None:
+        scalars = stats.summary()
+        fps = steps * self.env.num_envs / (collect + learn)
+        scalars.update({f"Loss/{k}": float(v) for k, v in losses.items()})
+        scalars["Loss/learning_rate"] = float(self.alg.learning_rate)
+        scalars["Policy/mean_std"] = float(self.actor.output_std.detach().mean())
+        scalars["Perf/total_fps"] = fps
+        scalars["Perf/collection_time"] = collect
+        scalars["Perf/learning_time"] = learn
+        popsan = getattr(self.actor, "popsan", None)
+        if popsan is not None:
+            for name, rate in popsan.firing_rates().items():
+                scalars[f"SNN/firing_rate_{name}"] = float(rate)
+        if self.writer is not None:
+            for key, value in scalars.items():
+                self.writer.add_scalar(key, value, self.iteration)
+        done = self.iteration - start_it
+        elapsed = time.perf_counter() - wall_start
+        eta = elapsed / done * (total - self.iteration)
+        width = 20
+        filled = int(width * self.iteration / total)
+        bar = "#" * filled + "-" * (width - filled)
+        parts = [f"it {self.iteration}/{total} [{bar}]", f"{fps / 1e3:.1f}k steps/s"]
+        for key, label in (("Train/mean_reward", "reward"), ("Train/mean_episode_length", "ep len"),
+                           ("Episode/rew_tracking_lin_vel", "lin vel"), ("Terrain/mean_level", "level")):
+            value = scalars.get(key)
+            if value is not None and math.isfinite(value):
+                parts.append(f"{label} {value:.3g}")
+        parts.append(f"ETA {datetime.timedelta(seconds=int(eta))}")
+        print(" | ".join(parts), file=sys.stdout, flush=True)

@@ -1,0 +1,95 @@
+"""End to end on the CPU: train.py writes checkpoints, resume= continues, play.py replays and exports."""
+
+from __future__ import annotations
+
+import glob
+import os
+import shutil
+
+import pytest
+import torch
+from tool_loader import load_tool
+
+SMALL = ["task=a1_flat", "num_envs=8", "device=cpu", "ppo.num_steps_per_env=4", "save_interval=1",
+         "policy.actor_hidden_dims=[32,16]", "policy.critic_hidden_dims=[32,16]", "timesteps=3"]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    assert load_tool("train").main([*SMALL, "max_iterations=2", f"log_root={root}", "run_name=e2e"]) == 0
+    (found,) = glob.glob(os.path.join(root, "a1_flat", "*e2e"))
+    return found
+
+
+def test_training_writes_checkpoints_with_full_state(run_dir):
+    assert sorted(os.listdir(run_dir)) == sorted(
+        ["model_1.pt", "model_2.pt", *(f for f in os.listdir(run_dir) if f.startswith("events."))])
+    payload = torch.load(os.path.join(run_dir, "model_2.pt"), weights_only=False)
+    assert payload["iter"] == 2
+    assert {"actor_state_dict", "critic_state_dict", "optimizer_state_dict", "config"} <= set(payload)
+    assert payload["config"]["train"]["num_envs"] == 8
+    assert payload["config"]["task"]["env"]["num_envs"] == 8
+    assert "mlp.encoder_mean" in payload["actor_state_dict"]  # the PopSAN actor
+    assert not any(name.startswith(".tmp_") for name in os.listdir(run_dir))
+
+
+def test_resume_continues_the_same_run(run_dir, tmp_path):
+    copy = str(tmp_path / "run")
+    shutil.copytree(run_dir, copy)
+    before = torch.load(os.path.join(copy, "model_2.pt"), weights_only=False)
+    assert load_tool("train").main([f"resume={copy}", "max_iterations=3"]) == 0
+    after = torch.load(os.path.join(copy, "model_3.pt"), weights_only=False)
+    assert after["iter"] == 3
+    assert after["config"]["task"] == before["config"]["task"]
+    changed = any(not torch.equal(before["actor_state_dict"][k], after["actor_state_dict"][k])
+                  for k in before["actor_state_dict"])
+    assert changed, "the resumed iteration did not update the actor"
+
+
+def test_truncated_checkpoint_is_refused_and_previous_kept(run_dir, tmp_path, capsys):
+    copy = str(tmp_path / "run")
+    shutil.copytree(run_dir, copy)
+    newest = os.path.join(copy, "model_2.pt")
+    with open(newest, "r+b") as f:
+        f.truncate(os.path.getsize(newest) // 2)
+    assert load_tool("train").main([f"resume={copy}"]) == 2
+    err = capsys.readouterr().err
+    assert "model_2.pt" in err and "unreadable" in err and "model_1.pt" in err
+    assert os.path.getsize(os.path.join(copy, "model_1.pt")) > 0
+    assert load_tool("train").main([f"resume={os.path.join(copy, 'model_1.pt')}", "max_iterations=2"]) == 0
+
+
+def test_play_writes_usd_plot_and_matching_exports(run_dir, tmp_path, capsys):
+    from tasks.policy_export import onnx_metadata
+    from tasks.usd_rollout import time_sampled_prims
+
+    usd, png, export = str(tmp_path / "roll.usda"), str(tmp_path / "track.png"), str(tmp_path / "policy")
+    argv = [f"checkpoint={run_dir}", "num_envs=2", "steps=6", f"usd={usd}", f"plot={png}", f"export={export}",
+            "command=[0.4,0,0]", "device=cpu"]
+    assert load_tool("play").main(argv) == 0
+    out = capsys.readouterr().out
+    samples = time_sampled_prims(usd)
+    assert set(samples.values()) == {6}  # 6 frames
+    bodies = [{p.rsplit("/", 1)[1] for p in samples if p.startswith(f"/World/env_{e}/")} for e in (0, 1)]
+    assert bodies[0] == bodies[1]
+    legs = {f"{leg}_{part}" for leg in ("FR", "FL", "RR", "RL") for part in ("hip", "thigh", "calf")}
+    assert {"base", *legs} <= bodies[0]
+    assert os.path.getsize(png) > 10_000
+    diffs = {line.split(":")[0]: float(line.split(":")[1]) for line in out.splitlines() if "max_diff" in line}
+    assert diffs["torchscript_max_diff"] < 1e-5 and diffs["onnx_max_diff"] < 1e-5
+    meta = onnx_metadata(os.path.join(export, "policy.onnx"))
+    assert len(meta["joint_names"]) == 12 and len(meta["kp"]) == 12 and meta["action_scale"] == 0.25
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["rewards.torqes=1"], "closest valid keys: rewards.torques"),
+    (["num_envs=abc"], "num_envs"),
+    (["task=a2"], "unknown task 'a2'"),
+    (["taks=a1"], "closest valid keys: task"),
+    (["actor=lstm"], "actor must be one of"),
+    (["max_iterations"], "key=value"),
+])
+def test_override_errors_exit_nonzero_with_clear_message(argv, message, capsys):
+    assert load_tool("train").main(argv) == 2
+    assert message in capsys.readouterr().err

@@ -1,0 +1,51 @@
+"""Replay a trained policy: `python tools/play.py checkpoint=<path> num_envs=16 steps=1000 usd=rollout.usda
+plot=tracking.png export=policy command=[0.5,0,0]`.
+
+Runs deterministically (noise, pushes, randomization off; fixed command), writes the rollout as USD
+(every body time-sampled, terrain included), plots commanded vs measured base velocity and joint
+torques, and exports the actor as TorchScript and ONNX (checked against the module's actions).
+"""
+
+from __future__ import annotations
+
+import sys
+
+import _bootstrap  # noqa: F401
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from tasks import checkpoint
+from tasks.cli import ConfigError, default_device, parse_dotlist, resume_configs
+
+
+def main(argv: list[str]) -> int:
+    from tasks.play import PlayCfg, play  # noqa: PLC0415
+
+    if any(a in ("-h", "--help") for a in argv):
+        print(__doc__)
+        print(OmegaConf.to_yaml(OmegaConf.structured(PlayCfg())))
+        return 0
+    try:
+        tree = parse_dotlist(argv, [f.name for f in PlayCfg.__dataclass_fields__.values()])
+        try:
+            cfg: PlayCfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(PlayCfg), tree))
+        except OmegaConfBaseException as exc:
+            raise ConfigError(str(exc).splitlines()[0]) from None
+        if not cfg.checkpoint:
+            raise ConfigError("checkpoint=<path> is required")
+        if cfg.device == "auto":
+            cfg.device = default_device()
+        payload = checkpoint.load(checkpoint.resolve_resume(cfg.checkpoint), map_location=cfg.device)
+        train, task = resume_configs(payload["config"], [])
+        train.device = cfg.device
+    except (ConfigError, checkpoint.CheckpointError, ValueError) as exc:
+        print(f"play.py: error: {exc}", file=sys.stderr)
+        return 2
+    result = play(cfg, train, task, payload["actor_state_dict"])
+    for key, value in result.items():
+        print(f"{key}: {value}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,56 @@
+"""Train a locomotion policy: `python tools/train.py task=a1_flat num_envs=4096 actor=popsan`.
+
+Every argument is `key=value` (OmegaConf syntax): training keys (task, num_envs, actor, timesteps, seed,
+max_iterations, device, policy_hz, run_name, resume, save_interval, ppo.*, policy.*) and any dotted key
+of the task config (rewards.torques=-2e-4, commands.ranges.lin_vel_x=[0,1], ...). `--help` lists all
+keys with their defaults. `resume=<run dir or checkpoint>` continues a run with its saved config
+(only max_iterations and device may change).
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import sys
+
+import _bootstrap  # noqa: F401
+
+from tasks import checkpoint
+from tasks.cli import ConfigError, describe_keys, parse_train_args, resume_configs
+
+
+def main(argv: list[str]) -> int:
+    if any(a in ("-h", "--help", "help") for a in argv):
+        print(__doc__)
+        print(describe_keys())
+        return 0
+    try:
+        train, task = parse_train_args(argv)
+        payload = None
+        if train.resume:
+            path = checkpoint.resolve_resume(train.resume)
+            payload = checkpoint.load(path, map_location=train.device)
+            train, task = resume_configs(payload["config"], argv)
+            log_dir = os.path.dirname(os.path.abspath(path))
+            print(f"resuming {path} at iteration {payload['iter']} of {train.max_iterations}")
+        else:
+            stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+            name = f"{stamp}_{train.run_name}" if train.run_name else stamp
+            log_dir = os.path.join(train.log_root, train.task, name)
+    except (ConfigError, checkpoint.CheckpointError) as exc:
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        return 2
+
+    from tasks.env import LocomotionEnv  # noqa: PLC0415 - after argument errors, which need no simulator
+    from tasks.trainer import Trainer  # noqa: PLC0415
+
+    env = LocomotionEnv(task, device=train.device)
+    trainer = Trainer(train, task, env, log_dir, resume_payload=payload)
+    print(f"task {train.task}: {env.num_envs} envs on {train.device}, actor {train.actor}, log dir {log_dir}")
+    trainer.learn()
+    print(f"done: {trainer.iteration} iterations; checkpoint {trainer.last_checkpoint}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
