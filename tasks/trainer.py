@@ -157,6 +157,7 @@ class Trainer:
             self._sync()
             t2 = time.perf_counter()
             self.iteration += 1
+            self.last_learn_time = t2 - t1
             self._log(losses, stats, t1 - t0, t2 - t1, steps, start_it, total, wall_start)
             stats.reset_window()
             if self.log_dir is not None and (self.iteration % self.train.save_interval == 0 or self.iteration == total):

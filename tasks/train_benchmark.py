@@ -1,0 +1,104 @@
+"""`python tools/profile.py train task=a1 num_envs=4096 [iterations=5 actors=popsan,mlp key=value ...]`.
+
+Times PPO iterations of each actor on the same task and card, one after the other: collection
+(env stepping + actor inference), learning (PPO update), end-to-end env-steps/s, and a per-kernel
+table (launches, total and mean time) of one iteration from Warp's timing API (CUDA only). The
+actor inference share is measured by timing the actor alone on the rollout's observations.
+Other key=value pairs are training or task overrides, as for tools/train.py.
+"""
+
+from __future__ import annotations
+
+import time
+
+import torch
+import warp as wp
+
+from .cli import parse_train_args
+from .env import LocomotionEnv
+from .trainer import Trainer
+
+
+def _parse(argv: list[str]) -> tuple[dict, list[str]]:
+    opts = {"iterations": "5", "actors": "popsan,mlp", "kernels": "true"}
+    rest = []
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if sep and key in opts:
+            opts[key] = value
+        else:
+            rest.append(arg)
+    return opts, rest
+
+
+def _sync(device: str) -> None:
+    if device.startswith("cuda"):
+        torch.cuda.synchronize(device)
+
+
+def _actor_inference_time(trainer: Trainer, steps: int) -> float:
+    """Seconds for `steps` deterministic actor forwards on the current observations."""
+    obs = trainer.env.get_observations()
+    actor = trainer.actor
+    with torch.inference_mode():
+        for _ in range(3):
+            actor(obs, stochastic_output=True)
+        _sync(trainer.device)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            actor(obs, stochastic_output=True)
+        _sync(trainer.device)
+    return time.perf_counter() - t0
+
+
+def _kernel_table(trainer: Trainer) -> None:
+    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+    trainer.learn(trainer.iteration + 1)
+    results = wp.timing_end()
+    table: dict[str, list[float]] = {}
+    for r in results:
+        entry = table.setdefault(r.name, [0, 0.0])
+        entry[0] += 1
+        entry[1] += r.elapsed
+    print(f"{'kernel':<60} {'launches':>9} {'total ms':>10} {'mean us':>9}")
+    for name, (count, total) in sorted(table.items(), key=lambda kv: -kv[1][1])[:25]:
+        print(f"{name[:60]:<60} {count:>9} {total:>10.3f} {1e3 * total / count:>9.1f}")
+
+
+def main(argv: list[str]) -> int:
+    opts, rest = _parse(argv)
+    iterations = int(opts["iterations"])
+    results = {}
+    env = None
+    for actor in opts["actors"].split(","):
+        train, task = parse_train_args([*rest, f"actor={actor}", "max_iterations=1000000"])
+        if env is None:
+            env = LocomotionEnv(task, device=train.device)
+        name = torch.cuda.get_device_name(train.device) if train.device.startswith("cuda") else "CPU"
+        trainer = Trainer(train, task, env, log_dir=None)
+        trainer.learn(1)  # warm-up: compiles, allocator, graphs
+        steps = trainer.rsl_cfg["num_steps_per_env"]
+        collect = learn = 0.0
+        for _ in range(iterations):
+            _sync(train.device)
+            t0 = time.perf_counter()
+            trainer.learn(trainer.iteration + 1)
+            _sync(train.device)
+            total = time.perf_counter() - t0
+            learn_it = trainer.last_learn_time
+            collect += total - learn_it
+            learn += learn_it
+        inference = _actor_inference_time(trainer, steps) * iterations
+        per_it = (collect + learn) / iterations
+        fps = steps * env.num_envs / per_it
+        results[actor] = per_it
+        print(f"# {train.task}, {env.num_envs} envs, actor {actor}, T={train.timesteps}, on {name}: "
+              f"{iterations} iterations of {steps} steps")
+        print(f"  per iteration {per_it * 1e3:.1f} ms = collection {collect / iterations * 1e3:.1f} ms "
+              f"(of which actor inference {inference / iterations * 1e3:.1f} ms) + learning "
+              f"{learn / iterations * 1e3:.1f} ms; end-to-end {fps / 1e3:.1f}k env-steps/s")
+        if opts["kernels"].lower() == "true" and train.device.startswith("cuda"):
+            _kernel_table(trainer)
+    if "popsan" in results and "mlp" in results:
+        print(f"# PopSAN / MLP wall time per iteration: {results['popsan'] / results['mlp']:.2f}")
+    return 0
