@@ -82,6 +82,10 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
         raise ConfigError(f"actor must be one of {ACTORS}, got {train.actor!r}")
     if train.timesteps < 1:
         raise ConfigError(f"timesteps must be >= 1, got {train.timesteps}")
+    if train.stages < 1 or train.final_timesteps < 1:
+        raise ConfigError(f"stages and final_timesteps must be >= 1, got {train.stages}, {train.final_timesteps}")
+    if train.stages > 1 and train.actor != "popsan":
+        raise ConfigError("stages > 1 needs actor=popsan")
     if train.save_interval < 1:
         raise ConfigError(f"save_interval must be >= 1, got {train.save_interval}")
     if train.device == "auto":

@@ -13,6 +13,11 @@ from dataclasses import dataclass, field
 ACTORS = ("popsan", "mlp")
 
 
+def stage_timesteps(stages: int, final_timesteps: int) -> tuple[int, ...]:
+    """T per stage, decreasing by one per stage to `final_timesteps` (the paper's schedule)."""
+    return tuple(final_timesteps + stages - 1 - i for i in range(stages))
+
+
 @dataclass
 class PPOCfg:
     num_steps_per_env: int = 24
@@ -50,7 +55,11 @@ class TrainCfg:
     task: str = "a1_flat"
     num_envs: int | None = None  # None: 4096 on a GPU, 16 on the CPU (C MuJoCo set-up grows fast with envs)
     actor: str = "popsan"  # popsan (spiking) or mlp (the ANN baseline)
-    timesteps: int = 5  # PopSAN simulation steps T per action
+    timesteps: int = 5  # PopSAN simulation steps T per action (single stage)
+    stages: int = 1  # >1: multi-stage PopSAN with temporal shrinking, T decreasing by 1 per stage
+    final_timesteps: int = 1  # T of the last stage when stages > 1 (stages=3 -> T = 3, 2, 1)
+    aux_heads: bool = True  # auxiliary heads + losses after every stage but the last (stages > 1)
+    aux_weights: list[float] | None = None  # lambda_i per head, summing to 1 (None: final stage weighted most)
     seed: int = 1
     max_iterations: int | None = None  # None: 1500 on a GPU, 3 on the CPU
     device: str = "auto"  # auto: cuda:0 when available, else cpu

@@ -18,20 +18,29 @@ import torch
 from rsl_rl.algorithms import PPO
 
 from . import checkpoint
-from .train_cfg import TrainCfg
+from .train_cfg import TrainCfg, stage_timesteps
 
 POPSAN_ACTOR = "warp_snn.rsl_rl_actor:PopSANActorModel"
+MULTISTAGE_ACTOR = "warp_snn.rsl_rl_multistage:MultiStagePopSANActorModel"
+AUX_PPO = "warp_snn.aux_ppo:AuxiliaryPPO"
 
 
 def rsl_rl_config(train: TrainCfg) -> dict:
     """The rsl-rl 5.5 runner/algorithm dict for `train`."""
     p = train.policy
     distribution = {"class_name": "GaussianDistribution", "init_std": p.init_noise_std}
+    algorithm = {"class_name": "PPO"}
     if train.actor == "popsan":
         actor = {"class_name": POPSAN_ACTOR, "hidden_dims": list(p.actor_hidden_dims), "pop_dim": p.pop_dim,
                  "timesteps": train.timesteps, "mean_range": list(p.mean_range), "std_init": p.encoder_std,
                  "encoding": p.encoding, "decoder_tanh": p.decoder_tanh, "backend": p.backend,
                  "distribution_cfg": distribution}
+        if train.stages > 1:
+            del actor["timesteps"]
+            actor.update(class_name=MULTISTAGE_ACTOR, aux_heads=train.aux_heads,
+                         stage_timesteps=list(stage_timesteps(train.stages, train.final_timesteps)))
+            if train.aux_heads:
+                algorithm = {"class_name": AUX_PPO, "aux_weights": train.aux_weights}
     else:
         actor = {"class_name": "MLPModel", "hidden_dims": list(p.actor_hidden_dims), "activation": "elu",
                  "distribution_cfg": distribution}
@@ -41,7 +50,7 @@ def rsl_rl_config(train: TrainCfg) -> dict:
         "num_steps_per_env": steps,
         "save_interval": train.save_interval,
         "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
-        "algorithm": {"class_name": "PPO", **ppo},
+        "algorithm": {**algorithm, **ppo},
         "actor": actor,
         "critic": {"class_name": "MLPModel", "hidden_dims": list(p.critic_hidden_dims), "activation": "elu"},
         "multi_gpu": None,

@@ -93,3 +93,22 @@ def test_play_writes_usd_plot_and_matching_exports(run_dir, tmp_path, capsys):
 def test_override_errors_exit_nonzero_with_clear_message(argv, message, capsys):
     assert load_tool("train").main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def test_multistage_training_with_auxiliary_heads(tmp_path):
+    argv = [*SMALL, "max_iterations=1", f"log_root={tmp_path}", "stages=3", "final_timesteps=1",
+            "aux_weights=[0.2,0.3,0.5]"]
+    assert load_tool("train").main(argv) == 0
+    (path,) = glob.glob(os.path.join(tmp_path, "a1_flat", "*", "model_1.pt"))
+    payload = torch.load(path, weights_only=False)
+    assert payload["config"]["train"]["stages"] == 3
+    assert any(k.startswith("mlp.shrink_weights") for k in payload["actor_state_dict"])
+    assert any(k.startswith("mlp.aux_synapses") for k in payload["actor_state_dict"])
+
+
+def test_stage_schedule_decreases_by_one():
+    from tasks.train_cfg import stage_timesteps
+
+    assert stage_timesteps(3, 1) == (3, 2, 1)
+    assert stage_timesteps(2, 3) == (4, 3)
+    assert stage_timesteps(1, 5) == (5,)
