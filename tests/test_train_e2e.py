@@ -112,3 +112,18 @@ def test_stage_schedule_decreases_by_one():
     assert stage_timesteps(3, 1) == (3, 2, 1)
     assert stage_timesteps(2, 3) == (4, 3)
     assert stage_timesteps(1, 5) == (5,)
+
+
+def test_energy_tool_prints_table_and_writes_outputs(run_dir, tmp_path, capsys):
+    csv_path, png = str(tmp_path / "e.csv"), str(tmp_path / "e.png")
+    argv = [f"checkpoint={run_dir}", "num_envs=2", "steps=5", f"csv={csv_path}", f"png={png}", "device=cpu"]
+    assert load_tool("energy").main(argv) == 0
+    out = capsys.readouterr().out
+    assert "SNN T=3" in out and "saving" in out
+    import csv
+
+    (row,) = list(csv.DictReader(open(csv_path)))
+    assert row["actor"] == "SNN" and float(row["energy_1e-6mJ"]) > 0
+    assert float(row["energy_1e-6mJ"]) < float(row["ann_energy_1e-6mJ"]) * 10
+    assert os.path.getsize(png) > 5_000
+    assert load_tool("energy").main(["num_envs=2"]) == 2

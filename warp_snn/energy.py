@@ -57,6 +57,13 @@ class EnergyTable:
         return "\n".join(lines)
 
 
+def ann_rows(obs_dim: int, hidden_dims, act_dim: int, e_mac: float = E_MAC_PJ) -> list[EnergyRow]:
+    """All-MAC rows of the ANN obs -> hidden -> act (the paper's baseline)."""
+    sizes = (obs_dim, *hidden_dims, act_dim)
+    return [EnergyRow(f"fc{i}", "MAC", None, float(a * b), a * b * e_mac)
+            for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:]))]
+
+
 def energy_table(model, firing_rates: dict[str, float] | None = None, e_mac: float = E_MAC_PJ,
                  e_ac: float = E_AC_PJ) -> EnergyTable:
     """Per-layer operations and energy of `model` (a PopSAN) and of its ANN counterpart.
@@ -83,8 +90,5 @@ def energy_table(model, firing_rates: dict[str, float] | None = None, e_mac: flo
         rate = float(firing_rates[src])
         sop = rate * T * sizes[index] * sizes[index + 1]
         table.snn.append(EnergyRow(f"{src}->{model.layer_names[index + 1]}", "AC", rate, sop, sop * e_ac))
-    ann_sizes = (model.obs_dim, *model.hidden_dims, model.act_dim)
-    for index in range(len(ann_sizes) - 1):
-        macs = float(ann_sizes[index] * ann_sizes[index + 1])
-        table.ann.append(EnergyRow(f"fc{index}", "MAC", None, macs, macs * e_mac))
+    table.ann = ann_rows(model.obs_dim, model.hidden_dims, model.act_dim, e_mac)
     return table

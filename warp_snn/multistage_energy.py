@@ -16,7 +16,7 @@
 
 from __future__ import annotations
 
-from .energy import E_AC_PJ, E_MAC_PJ, EnergyRow, EnergyTable
+from .energy import E_AC_PJ, E_MAC_PJ, EnergyRow, EnergyTable, ann_rows
 from .multistage import MultiStagePopSAN
 
 
@@ -54,8 +54,5 @@ def multistage_energy_table(model: MultiStagePopSAN, firing_rates: dict[str, flo
         sop = rate * steps[stage] * sizes[index] * sizes[index + 1]
         name = f"{src}->{model.layer_names[index + 1]}"
         table.snn.append(EnergyRow(name, "AC", rate, sop, sop * e_ac))
-    ann_sizes = (model.obs_dim, *model.hidden_dims, model.act_dim)
-    for index in range(len(ann_sizes) - 1):
-        macs = float(ann_sizes[index] * ann_sizes[index + 1])
-        table.ann.append(EnergyRow(f"fc{index}", "MAC", None, macs, macs * e_mac))
+    table.ann = ann_rows(model.obs_dim, model.hidden_dims, model.act_dim, e_mac)
     return table
