@@ -102,18 +102,60 @@ class EpisodeStats:
         return out
 
 
+def distributed_rank() -> dict | None:
+    """torchrun's rank variables as rsl-rl's multi_gpu config, or None outside torchrun."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return None
+    return {"global_rank": int(os.environ["RANK"]), "local_rank": int(os.environ["LOCAL_RANK"]),
+            "world_size": world}
+
+
+def init_distributed(train: TrainCfg) -> dict | None:
+    """Join the torchrun process group (NCCL on CUDA, gloo on the CPU) and pin this rank's device.
+
+    Each rank runs its own envs; rsl-rl's PPO all-reduces gradients and the adaptive-KL statistics.
+    Seeds are offset by the rank; only rank 0 logs and writes checkpoints.
+    """
+    rank = distributed_rank()
+    if not train.multi_gpu:
+        if rank is not None:
+            raise ValueError("started by torchrun with WORLD_SIZE > 1: pass multi_gpu=true")
+        return None
+    if rank is None:
+        raise ValueError("multi_gpu=true needs torchrun (WORLD_SIZE > 1 in the environment)")
+    import torch.distributed as dist  # noqa: PLC0415
+
+    if str(train.device).startswith("cuda"):
+        train.device = f"cuda:{rank['local_rank']}"
+        torch.cuda.set_device(rank["local_rank"])
+        backend = "nccl"
+    else:
+        backend = "gloo"
+    if not dist.is_initialized():
+        dist.init_process_group(backend=backend, rank=rank["global_rank"], world_size=rank["world_size"])
+    train.seed += rank["global_rank"]
+    return rank
+
+
 class Trainer:
-    def __init__(self, train: TrainCfg, task_cfg, env, log_dir: str | None, resume_payload: dict | None = None):
+    def __init__(self, train: TrainCfg, task_cfg, env, log_dir: str | None, resume_payload: dict | None = None,
+                 multi_gpu: dict | None = None):
         self.train, self.task_cfg, self.env = train, task_cfg, env
         self.device = train.device
-        self.log_dir = log_dir
+        self.rank = multi_gpu["global_rank"] if multi_gpu else 0
+        self.log_dir = log_dir if self.rank == 0 else None
         self.rsl_cfg = rsl_rl_config(train)
+        self.rsl_cfg["multi_gpu"] = multi_gpu
+        torch.manual_seed(train.seed)
         obs = env.get_observations()
         self.alg: PPO = PPO.construct_algorithm(obs, env, self.rsl_cfg, self.device)
         self.iteration = 0
         if resume_payload is not None:
             self.alg.load(resume_payload, None, strict=True)
             self.iteration = int(resume_payload["iter"])
+        if multi_gpu is not None:
+            self.alg.broadcast_parameters()
         self.writer = None
         if log_dir is not None:
             from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415
@@ -190,6 +232,8 @@ class Trainer:
         if self.writer is not None:
             for key, value in scalars.items():
                 self.writer.add_scalar(key, value, self.iteration)
+        if self.rank != 0:
+            return
         done = self.iteration - start_it
         elapsed = time.perf_counter() - wall_start
         eta = elapsed / done * (total - self.iteration)

@@ -42,13 +42,24 @@ def main(argv: list[str]) -> int:
         return 2
 
     from tasks.env import LocomotionEnv  # noqa: PLC0415 - after argument errors, which need no simulator
-    from tasks.trainer import Trainer  # noqa: PLC0415
+    from tasks.trainer import Trainer, init_distributed  # noqa: PLC0415
 
+    try:
+        rank = init_distributed(train)
+    except ValueError as exc:
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        return 2
+    task.env.seed = train.seed
     env = LocomotionEnv(task, device=train.device)
-    trainer = Trainer(train, task, env, log_dir, resume_payload=payload)
+    trainer = Trainer(train, task, env, log_dir, resume_payload=payload, multi_gpu=rank)
     print(f"task {train.task}: {env.num_envs} envs on {train.device}, actor {train.actor}, log dir {log_dir}")
     trainer.learn()
-    print(f"done: {trainer.iteration} iterations; checkpoint {trainer.last_checkpoint}")
+    if trainer.rank == 0:
+        print(f"done: {trainer.iteration} iterations; checkpoint {trainer.last_checkpoint}")
+    if rank is not None:
+        import torch.distributed as dist  # noqa: PLC0415
+
+        dist.destroy_process_group()
     return 0
 
 
