@@ -15,24 +15,13 @@ from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from . import registry
+from .registry import valid_keys
 from .config import LocomotionCfg, resolve_timing, validate
 from .train_cfg import ACTORS, TrainCfg
 
 
 class ConfigError(ValueError):
     """A bad command-line override; its message names the key."""
-
-
-def _flat_keys(obj, prefix: str = "") -> list[str]:
-    keys = []
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        keys.append(prefix + f.name)
-        if dataclasses.is_dataclass(value):
-            keys.extend(_flat_keys(value, prefix + f.name + "."))
-        elif isinstance(value, dict):
-            keys.extend(f"{prefix}{f.name}.{k}" for k in value)
-    return keys
 
 
 def _closest(key: str, valid: list[str]) -> str:
@@ -67,8 +56,8 @@ def default_device() -> str:
 
 def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
     """TrainCfg and the task's LocomotionCfg from `key=value` arguments."""
-    train_keys = _flat_keys(TrainCfg())
-    task_keys = _flat_keys(LocomotionCfg())
+    train_keys = valid_keys(TrainCfg())
+    task_keys = valid_keys(LocomotionCfg())
     tree = parse_dotlist(argv, train_keys + task_keys)
     train_fields = {f.name for f in dataclasses.fields(TrainCfg)}
     task_fields = {f.name for f in dataclasses.fields(LocomotionCfg)}

@@ -56,13 +56,16 @@ def make(name: str, num_envs: int | None = None, device: str | None = None, **ov
     return LocomotionEnv(cfg, device=device)
 
 
-def _valid_keys(obj: Any, prefix: str = "") -> builtins.list[str]:
+def valid_keys(obj: Any, prefix: str = "") -> builtins.list[str]:
+    """Every dotted key of a config dataclass (nested groups and dict-valued fields included)."""
     keys = []
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
         keys.append(prefix + f.name)
         if dataclasses.is_dataclass(value):
-            keys.extend(_valid_keys(value, prefix + f.name + "."))
+            keys.extend(valid_keys(value, prefix + f.name + "."))
+        elif isinstance(value, dict):
+            keys.extend(f"{prefix}{f.name}.{k}" for k in value)
     return keys
 
 
@@ -99,7 +102,7 @@ def apply_overrides(cfg: LocomotionCfg, overrides: dict[str, Any]) -> None:
             target = getattr(target, part, None) if dataclasses.is_dataclass(target) else None
         flatten(key, value, target)
 
-    valid = _valid_keys(cfg)
+    valid = valid_keys(cfg)
     for key, value in flat.items():
         parts = key.split(".")
         obj: Any = cfg

@@ -61,21 +61,22 @@ class PopSANActorModel(MLPModel):
         return self.mlp
 
     def as_jit(self) -> nn.Module:
-        return _ExportedPopSANModel(self)
+        return ExportedSpikingActor(self, PopSANInference(self.popsan))
 
     def as_onnx(self, verbose: bool) -> nn.Module:
-        return _ExportedPopSANModel(self)
+        return ExportedSpikingActor(self, PopSANInference(self.popsan))
 
 
-class _ExportedPopSANModel(nn.Module):
-    """Normaliser + plain-torch PopSAN: deterministic actions from concatenated observations."""
+class ExportedSpikingActor(nn.Module):
+    """Normaliser + a plain-torch copy of the spiking network: deterministic actions from the
+    concatenated observations, in the form rsl-rl's TorchScript / ONNX exporters expect."""
 
     is_recurrent: bool = False
 
-    def __init__(self, model: PopSANActorModel) -> None:
+    def __init__(self, model: MLPModel, policy: nn.Module) -> None:
         super().__init__()
         self.obs_normalizer = copy.deepcopy(model.obs_normalizer)
-        self.policy = PopSANInference(model.popsan)
+        self.policy = policy
         self.input_size = model.obs_dim
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

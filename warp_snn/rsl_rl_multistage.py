@@ -8,7 +8,6 @@ that acts. Exports (`as_jit`, `as_onnx`) hold the final path only.
 
 from __future__ import annotations
 
-import copy
 import math
 
 import torch
@@ -22,6 +21,7 @@ from torch.distributions import Normal
 
 from .multistage import MultiStagePopSAN
 from .multistage_export import MultiStagePopSANInference
+from .rsl_rl_actor import ExportedSpikingActor
 
 
 class MultiStagePopSANActorModel(MLPModel):
@@ -90,37 +90,7 @@ class MultiStagePopSANActorModel(MLPModel):
         return [Normal(mean, std).log_prob(actions).sum(dim=-1) for mean in means]
 
     def as_jit(self) -> nn.Module:
-        return _ExportedMultiStageModel(self)
+        return ExportedSpikingActor(self, MultiStagePopSANInference(self.popsan))
 
     def as_onnx(self, verbose: bool) -> nn.Module:
-        return _ExportedMultiStageModel(self)
-
-
-class _ExportedMultiStageModel(nn.Module):
-    """Normaliser + plain-torch multi-stage PopSAN (final path only): deterministic actions."""
-
-    is_recurrent: bool = False
-
-    def __init__(self, model: MultiStagePopSANActorModel) -> None:
-        super().__init__()
-        self.obs_normalizer = copy.deepcopy(model.obs_normalizer)
-        self.policy = MultiStagePopSANInference(model.popsan)
-        self.input_size = model.obs_dim
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.policy(self.obs_normalizer(x))
-
-    @torch.jit.export
-    def reset(self) -> None:
-        pass
-
-    def get_dummy_inputs(self) -> tuple[torch.Tensor]:
-        return (torch.zeros(1, self.input_size),)
-
-    @property
-    def input_names(self) -> list[str]:
-        return ["obs"]
-
-    @property
-    def output_names(self) -> list[str]:
-        return ["actions"]
+        return ExportedSpikingActor(self, MultiStagePopSANInference(self.popsan))
