@@ -66,7 +66,10 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
     unknown = [k for k in tree if k not in train_fields and k not in task_fields]
     if unknown:
         raise ConfigError(f"unknown key {unknown[0]!r}{_closest(unknown[0], train_keys + task_keys)}")
-    train: TrainCfg = _merge(TrainCfg(), train_part, "training", train_keys)
+    task_name = train_part.get("task", TrainCfg.task)
+    defaults = OmegaConf.to_container(OmegaConf.from_dotlist(
+        [f"{k}={v}" for k, v in registry.train_defaults(str(task_name)).items()]))
+    train: TrainCfg = _merge(TrainCfg(), OmegaConf.merge(defaults, train_part), "training", train_keys)
     if train.actor not in ACTORS:
         raise ConfigError(f"actor must be one of {ACTORS}, got {train.actor!r}")
     if train.timesteps < 1:
@@ -82,8 +85,10 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
     on_gpu = train.device.startswith("cuda")
     if train.num_envs is None:
         train.num_envs = 4096 if on_gpu else 16
-    if train.max_iterations is None:
-        train.max_iterations = 1500 if on_gpu else 3
+    if not on_gpu and "max_iterations" not in train_part:
+        train.max_iterations = 3  # small CPU default: the run finishes in minutes and writes a checkpoint
+    elif train.max_iterations is None:
+        train.max_iterations = 1500
     try:
         base = registry.get_cfg(train.task)
     except KeyError as exc:

@@ -16,16 +16,27 @@ from typing import Any
 from .config import LocomotionCfg, resolve_timing, validate
 
 _TASKS: dict[str, Callable[[], LocomotionCfg]] = {}
+_TRAIN_DEFAULTS: dict[str, dict[str, Any]] = {}
 
 # short top-level spellings accepted by make() / get_cfg()
 ALIASES = {"policy_hz": "sim.policy_hz", "seed": "env.seed", "num_envs": "env.num_envs"}
 
 
-def register(name: str, cfg_fn: Callable[[], LocomotionCfg]) -> None:
-    """Register a task; `cfg_fn()` must return a new config every call."""
+def register(name: str, cfg_fn: Callable[[], LocomotionCfg], train_defaults: dict[str, Any] | None = None) -> None:
+    """Register a task; `cfg_fn()` must return a new config every call.
+
+    `train_defaults` are dotted training keys (`policy.actor_hidden_dims`, `ppo.learning_rate`, ...)
+    that tools/train.py uses for this task unless the command line sets them.
+    """
     if name in _TASKS:
         raise ValueError(f"task {name!r} is already registered")
     _TASKS[name] = cfg_fn
+    _TRAIN_DEFAULTS[name] = dict(train_defaults or {})
+
+
+def train_defaults(name: str) -> dict[str, Any]:
+    """The task's training defaults (dotted keys); {} for an unknown task."""
+    return dict(_TRAIN_DEFAULTS.get(name, {}))
 
 
 def list() -> builtins.list[str]:  # noqa: A001 - the issue names it tasks.list()
