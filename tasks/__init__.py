@@ -9,7 +9,7 @@
 `import tasks` does not import Newton; `make` does.
 """
 
-from . import a1, anymal  # noqa: F401 - register the tasks
+from . import a1, anymal, cassie, humanoid  # noqa: F401 - register the tasks
 from .config import LocomotionCfg
 from .registry import get_cfg, list, make, register  # noqa: A004
 

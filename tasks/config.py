@@ -52,8 +52,8 @@ class AssetCfg:
     terminate_after_contacts_on: tuple[str, ...] = ("base",)
     keep_fixed_joints: tuple[str, ...] = ()  # substrings of fixed joints not to collapse (feet)
     self_collisions: bool = False
-    armature: float = 0.0
-    joint_damping: float = 0.0
+    armature: float | None = 0.0  # None keeps the robot file's per-joint values (MJCF rotor inertias)
+    joint_damping: float | None = 0.0
 
 
 @dataclass
@@ -109,6 +109,9 @@ class ObservationsCfg:
     clip_observations: float = 100.0
     height_offset: float = 0.5  # height obs = clip(base_z - offset - h, -1, 1) * scale
     privileged: bool = True  # critic group adds friction, added mass, foot contact states
+    # height-scan grid in the base's yaw frame [m]; None: legged_gym's 17 x 11 points, 0.1 m apart
+    height_points_x: list[float] | None = None
+    height_points_y: list[float] | None = None
 
 
 @dataclass
@@ -155,6 +158,7 @@ class RewardsCfg:
     dof_vel_limits: float = 0.0
     torque_limits: float = 0.0
     feet_contact_forces: float = 0.0
+    no_fly: float = 0.0  # 1 when exactly one foot is in contact (legged_gym's Cassie)
     # parameters
     only_positive_rewards: bool = True
     tracking_sigma: float = 0.25

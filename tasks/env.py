@@ -340,7 +340,9 @@ class LocomotionEnv:
             )
             origins = self.curriculum.env_origins
             if measure:
-                self.scanner = HeightScanner(self.terrain, n, device=self.device)
+                o = cfg.observations
+                self.scanner = HeightScanner(self.terrain, n, device=self.device,
+                                             x_points=o.height_points_x, y_points=o.height_points_y)
             self.xy_range = cfg.init_state.xy_offset_range
         else:
             s = cfg.sim.env_spacing

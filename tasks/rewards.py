@@ -31,6 +31,7 @@ REWARD_TERMS: tuple[str, ...] = (
     "dof_vel_limits",
     "torque_limits",
     "feet_contact_forces",
+    "no_fly",
 )
 _IDX = {name: i for i, name in enumerate(REWARD_TERMS)}
 T_TRACK_LIN = wp.constant(_IDX["tracking_lin_vel"])
@@ -52,6 +53,7 @@ T_DOF_POS_LIMITS = wp.constant(_IDX["dof_pos_limits"])
 T_DOF_VEL_LIMITS = wp.constant(_IDX["dof_vel_limits"])
 T_TORQUE_LIMITS = wp.constant(_IDX["torque_limits"])
 T_FEET_FORCES = wp.constant(_IDX["feet_contact_forces"])
+T_NO_FLY = wp.constant(_IDX["no_fly"])
 NUM_TERMS = len(REWARD_TERMS)
 
 
@@ -219,6 +221,14 @@ def reward_kernel(
         for f in range(n_feet):
             s += wp.max(wp.length(contact_force[row0 + n_term + n_pen + f]) - max_contact_force, 0.0)
         vals[T_FEET_FORCES] = s
+    if weights[T_NO_FLY] != 0.0:
+        # legged_gym's Cassie term: 1 when exactly one foot touches the ground
+        touching = int(0)
+        for f in range(n_feet):
+            if contact_force[row0 + n_term + n_pen + f][2] > 0.1:
+                touching += 1
+        if touching == 1:
+            vals[T_NO_FLY] = 1.0
 
     # per-joint sums
     torq = float(0.0)

@@ -12,7 +12,7 @@ import numpy as np
 
 import newton
 
-from .assets import load_urdf_xml
+from .assets import load_urdf_xml, urdf_path
 from .config import LocomotionCfg
 
 
@@ -65,13 +65,13 @@ def build_robot(cfg: LocomotionCfg) -> tuple[newton.ModelBuilder, RobotInfo]:
     rb.default_shape_cfg.density = 0.0
     rb.default_shape_cfg.mu = cfg.terrain.friction
     rb.rigid_gap = cfg.sim.contact_gap
-    rb.add_urdf(
-        load_urdf_xml(a),
-        floating=True,
-        enable_self_collisions=a.self_collisions,
-        collapse_fixed_joints=False,
-        hide_visuals=True,
-    )
+    path = urdf_path(a)
+    if path.suffix == ".xml":  # MJCF models authored for this project (tasks/robot_models/)
+        rb.add_mjcf(str(path), floating=True, enable_self_collisions=a.self_collisions,
+                    collapse_fixed_joints=False, hide_visuals=True)
+    else:
+        rb.add_urdf(load_urdf_xml(a), floating=True, enable_self_collisions=a.self_collisions,
+                    collapse_fixed_joints=False, hide_visuals=True)
     keep = [lbl for lbl in rb.joint_label if any(s in _short(lbl) for s in a.keep_fixed_joints)]
     rb.collapse_fixed_joints(joints_to_keep=keep)
 
@@ -107,8 +107,10 @@ def build_robot(cfg: LocomotionCfg) -> tuple[newton.ModelBuilder, RobotInfo]:
         rb.joint_target_mode[qd_idx[k]] = int(newton.JointTargetMode.EFFORT)
         rb.joint_target_ke[qd_idx[k]] = 0.0
         rb.joint_target_kd[qd_idx[k]] = 0.0
-        rb.joint_armature[qd_idx[k]] = a.armature
-        rb.joint_damping[qd_idx[k]] = a.joint_damping
+        if a.armature is not None:
+            rb.joint_armature[qd_idx[k]] = a.armature
+        if a.joint_damping is not None:
+            rb.joint_damping[qd_idx[k]] = a.joint_damping
 
     def bodies(patterns: tuple[str, ...]) -> list[int]:
         return [i for i, n in enumerate(body_names) if any(p in n for p in patterns)]

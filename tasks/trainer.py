@@ -59,7 +59,15 @@ def rsl_rl_config(train: TrainCfg) -> dict:
 
 
 class EpisodeStats:
-    """Device-side sums of finished episodes' return and length, and of the env's log entries."""
+    """Device-side episode statistics of one iteration, read with one host sync in `summary()`.
+
+    Finished episodes' return and length are summed on the device. Of the env's `extras["log"]`,
+    counters (keys under `Episode_Termination/` and `Metrics/`) are summed over the window; every
+    other entry is a running statistic the env holds (e.g. mean episode reward terms of the episodes
+    that ended last, the mean terrain level), so its latest value is taken.
+    """
+
+    COUNTERS = ("Episode_Termination/", "Metrics/")
 
     def __init__(self, num_envs: int, device):
         self.device = device
@@ -71,7 +79,8 @@ class EpisodeStats:
         self.done_return = torch.zeros((), device=self.device)
         self.done_length = torch.zeros((), device=self.device)
         self.done_count = torch.zeros((), device=self.device)
-        self.logs: dict[str, list] = {}
+        self.counters: dict[str, torch.Tensor] = {}
+        self.latest: dict = {}
 
     def step(self, rewards, dones, extras) -> None:
         self.returns += rewards
@@ -84,21 +93,21 @@ class EpisodeStats:
         self.returns *= keep
         self.lengths *= keep
         for key, value in extras.get("log", {}).items():
-            value = value.float().mean() if isinstance(value, torch.Tensor) else torch.tensor(float(value))
-            entry = self.logs.setdefault(key, [torch.zeros((), device=self.device), 0])
-            entry[0] += value.to(self.device)
-            entry[1] += 1
+            if key.startswith(self.COUNTERS):
+                total = self.counters.get(key)
+                self.counters[key] = value.float().sum() if total is None else total + value.float().sum()
+            else:
+                self.latest[key] = value
 
     def summary(self) -> dict[str, float]:
-        """Means over the window (one host sync)."""
         out = {}
         count = float(self.done_count)
         if count > 0:
             out["Train/mean_reward"] = float(self.done_return) / count
             out["Train/mean_episode_length"] = float(self.done_length) / count
-        for key, (total, n) in self.logs.items():
-            name = key.lstrip("/") if "/" in key else f"Episode/{key}"
-            out[name] = float(total) / max(n, 1)
+        for key, value in {**self.latest, **self.counters}.items():
+            name = key if "/" in key else f"Episode/{key}"
+            out[name] = float(value.float().mean()) if isinstance(value, torch.Tensor) else float(value)
         return out
 
 
@@ -242,7 +251,7 @@ class Trainer:
         bar = "#" * filled + "-" * (width - filled)
         parts = [f"it {self.iteration}/{total} [{bar}]", f"{fps / 1e3:.1f}k steps/s"]
         for key, label in (("Train/mean_reward", "reward"), ("Train/mean_episode_length", "ep len"),
-                           ("Episode/rew_tracking_lin_vel", "lin vel"), ("Terrain/mean_level", "level")):
+                           ("Episode_Reward/tracking_lin_vel", "lin vel"), ("Curriculum/terrain_level", "level")):
             value = scalars.get(key)
             if value is not None and math.isfinite(value):
                 parts.append(f"{label} {value:.3g}")

@@ -173,6 +173,7 @@ def _reference_terms(env, s):
         "dof_vel_limits": np.clip(np.abs(qd) - info.velocity_limit * cfg.soft_dof_vel_limit, 0, 1).sum(1),
         "torque_limits": np.clip(np.abs(tau) - info.effort_limit * cfg.soft_torque_limit, 0, None).sum(1),
         "feet_contact_forces": np.clip(np.linalg.norm(feet, axis=2) - cfg.max_contact_force, 0, None).sum(1),
+        "no_fly": ((feet[..., 2] > 0.1).sum(1) == 1).astype(float),
     }
     return {k: np.asarray(v, np.float64) for k, v in ref.items()}
 
