@@ -121,7 +121,11 @@ def main(argv: list[str]) -> int:
             t["fb mlp"] = time_call(forward_backward(mlp), device, reps, warmup)
             if use_graph:
                 snn.backend, snn.tf32_split = "warp", True
-                t["fwd graph"] = time_call(graphed_forward(snn, obs), device, reps, warmup)
+                try:
+                    t["fwd graph"] = time_call(graphed_forward(snn, obs), device, reps, warmup)
+                except Exception as exc:  # report and go on: the eager numbers still stand
+                    print(f"# CUDA graph capture failed: {type(exc).__name__}: {exc}", flush=True)
+                    t["fwd graph"] = float("nan")
             r = {"fwd torch/warp": t["fwd torch"] / t["fwd warp"], "fwd warp/mlp": t["fwd warp"] / t["fwd mlp"],
                  "fb torch/warp": t["fb torch"] / t["fb warp"], "fb warp/mlp": t["fb warp"] / t["fb mlp"]}
             if use_graph:
