@@ -84,10 +84,11 @@ def main(argv: list[str]) -> int:
     print(f"# PopSAN benchmark on {name} ({device}), torch {torch.__version__}, hidden {hidden}, obs 48 -> 12")
     print("# median of %d calls after %d warm-up, %s" % (reps, warmup, "CUDA events" if device.type == "cuda"
                                                          else "perf_counter"))
-    print("# times in ms; 'warp' = fused kernels + TF32-split synapse products (fp32 accuracy),"
-          " 'warp32' = fused kernels + plain fp32 cuBLAS, 'graph' = warp forward replayed from a CUDA graph")
-    cols = ["fwd warp", "fwd warp32"] + (["fwd graph"] if use_graph else []) + ["fwd torch", "fwd mlp",
-            "fb warp", "fb warp32", "fb torch", "fb mlp"]
+    print("# times in ms; 'warp' = fused kernels, synapse products chosen automatically (tf32_split='auto'),"
+          " 'warp32' = plain fp32 cuBLAS, 'warptf32' = TF32-split tensor-core products (fp32 accuracy),"
+          " 'graph' = warp forward replayed from a CUDA graph")
+    cols = ["fwd warp", "fwd warp32", "fwd warptf32"] + (["fwd graph"] if use_graph else []) + [
+            "fwd torch", "fwd mlp", "fb warp", "fb warp32", "fb warptf32", "fb torch", "fb mlp"]
     ratios = ["fwd torch/warp"] + (["fwd torch/graph"] if use_graph else []) + ["fwd warp/mlp",
               "fb torch/warp", "fb warp/mlp"]
     print(f"{'batch':>6} {'T':>2} " + " ".join(f"{c:>10}" for c in cols) + " | " + " ".join(f"{r:>15}" for r in ratios))
@@ -112,15 +113,15 @@ def main(argv: list[str]) -> int:
                 return run
 
             t = {}
-            for label, backend, split in (("warp", "warp", True), ("warp32", "warp", False),
-                                          ("torch", "torch", False)):
+            for label, backend, split in (("warp", "warp", "auto"), ("warp32", "warp", False),
+                                          ("warptf32", "warp", True), ("torch", "torch", False)):
                 snn.backend, snn.tf32_split = backend, split
                 t[f"fwd {label}"] = time_call(forward(snn), device, reps, warmup)
                 t[f"fb {label}"] = time_call(forward_backward(snn), device, reps, warmup)
             t["fwd mlp"] = time_call(forward(mlp), device, reps, warmup)
             t["fb mlp"] = time_call(forward_backward(mlp), device, reps, warmup)
             if use_graph:
-                snn.backend, snn.tf32_split = "warp", True
+                snn.backend, snn.tf32_split = "warp", "auto"
                 try:
                     t["fwd graph"] = time_call(graphed_forward(snn, obs), device, reps, warmup)
                 except Exception as exc:  # report and go on: the eager numbers still stand

@@ -74,7 +74,7 @@ class MultiStagePopSAN(nn.Module):
         decoder_tanh: bool = False,
         backend: str = "warp",
         check_inputs: bool = True,
-        tf32_split: bool = True,
+        tf32_split: bool | str = "auto",
         seed: int = 0,
         device: torch.device | str | None = None,
     ):
@@ -236,7 +236,7 @@ class MultiStagePopSAN(nn.Module):
         for synapse in synapses:
             # the TF32 split is exact only for 0/1 inputs; a shrunk (real-valued) input uses plain fp32
             current = spike_linear(x.reshape(timesteps * batch, -1), synapse.weight, synapse.bias,
-                                   self.tf32_split and binary_input)
+                                   self.tf32_split if binary_input else False)
             x = F.lif_multistep(current.view(timesteps, batch, -1), self.lif)
             out.append(x)
             binary_input = True

@@ -46,7 +46,7 @@ class PopSAN(nn.Module):
         decoder_tanh: bool = False,
         backend: str = "warp",
         check_inputs: bool = True,
-        tf32_split: bool = True,
+        tf32_split: bool | str = "auto",
         seed: int = 0,
         device: torch.device | str | None = None,
     ):

@@ -57,8 +57,26 @@ class _SpikeLinearTF32(torch.autograd.Function):
         return grad_spikes, grad_weight, grad_bias
 
 
-def spike_linear(spikes: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, tf32_split: bool = True):
-    """(M, K) spikes -> (M, N) currents W s + b (fp32 accuracy; TF32 tensor cores on CUDA)."""
-    if tf32_split and spikes.is_cuda:
+# Below this many rows an eager forward is bound by launch overhead, not by the GEMM, and the split's
+# extra launches cost more than the tensor cores save (measured on an H100: docs/benchmarks.md).
+AUTO_SPLIT_MIN_ROWS = 65536
+
+
+def use_tf32_split(spikes: torch.Tensor, tf32_split: bool | str) -> bool:
+    if not spikes.is_cuda or tf32_split is False:
+        return False
+    if tf32_split == "auto":
+        return spikes.shape[0] >= AUTO_SPLIT_MIN_ROWS or torch.cuda.is_current_stream_capturing()
+    return bool(tf32_split)
+
+
+def spike_linear(spikes: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, tf32_split: bool | str = "auto"):
+    """(M, K) spikes -> (M, N) currents W s + b at fp32 accuracy.
+
+    `tf32_split`: True runs the TF32-split tensor-core products on CUDA, False plain fp32 cuBLAS;
+    "auto" splits for large row counts and inside CUDA-graph capture, where the GPU, not the launch
+    rate, bounds the time.
+    """
+    if use_tf32_split(spikes, tf32_split):
         return _SpikeLinearTF32.apply(spikes, weight, bias)
     return torch.addmm(bias, spikes, weight.t())
