@@ -21,12 +21,11 @@ from torch import nn
 
 from . import functional as F
 from .params import EncoderParams, LIFParams
+from .population import PopulationActorBase
 from .reference import pop_encode_reference, spiking_mlp_reference
 from .shrinking import temporal_shrink, temporal_shrink_reference
 from .synapse import spike_linear
 
-BACKENDS = ("warp", "torch")
-ENCODINGS = ("deterministic", "bernoulli")
 
 
 def default_stage_layers(n_hidden: int, n_stages: int) -> tuple[int, ...]:
@@ -43,7 +42,7 @@ def decode_rates(spikes: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor,
     return torch.tanh(action) if tanh else action
 
 
-class MultiStagePopSAN(nn.Module):
+class MultiStagePopSAN(PopulationActorBase):
     """Spiking actor in stages of shrinking T: observation (B, obs_dim) -> action mean (B, act_dim).
 
     Parameters: those of `PopSAN` (`encoder_mean`, `encoder_std`, `synapses`, `decoder_weight`,
@@ -80,9 +79,6 @@ class MultiStagePopSAN(nn.Module):
     ):
         super().__init__()
         name = type(self).__name__
-        for arg, value in (("obs_dim", obs_dim), ("act_dim", act_dim), ("pop_dim", pop_dim)):
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name}: {arg} must be a positive int, got {value!r}")
         hidden_dims = tuple(hidden_dims)
         if not hidden_dims or any((not isinstance(h, int)) or h < 1 for h in hidden_dims):
             raise ValueError(f"{name}: hidden_dims must be a non-empty tuple of positive ints, got {hidden_dims}")
@@ -102,36 +98,13 @@ class MultiStagePopSAN(nn.Module):
             raise ValueError(
                 f"{name}: stage_layers must give each of the {n_stages} stages >= 1 hidden layers (the last >= 0) "
                 f"summing to {len(hidden_dims)}, got {stage_layers}")
-        if encoding not in ENCODINGS:
-            raise ValueError(f"{name}: encoding must be one of {ENCODINGS}, got {encoding!r}")
-        if mean_range[0] >= mean_range[1]:
-            raise ValueError(f"{name}: mean_range must be increasing, got {mean_range}")
-        if std_init <= 0:
-            raise ValueError(f"{name}: std_init must be > 0, got {std_init}")
 
-        self.obs_dim, self.act_dim, self.pop_dim = obs_dim, act_dim, pop_dim
-        self.hidden_dims = hidden_dims
         self.stage_timesteps = stage_timesteps
         self.stage_layers = stage_layers
-        self.backend = backend
-        self.encoding = encoding
-        self.lif = lif
-        self.encoder_params = encoder
-        self.decoder_tanh = decoder_tanh
-        self.check_inputs = check_inputs
-        self.tf32_split = tf32_split
-        self.seed = int(seed)
-        self._calls = 0
-        self._generator: torch.Generator | None = None
-
-        means = torch.linspace(mean_range[0], mean_range[1], pop_dim).repeat(obs_dim, 1)
-        self.encoder_mean = nn.Parameter(means)
-        self.encoder_std = nn.Parameter(torch.full((obs_dim, pop_dim), float(std_init)))
+        self._setup_population(obs_dim, act_dim, hidden_dims, pop_dim, mean_range, std_init, encoding, lif,
+                               encoder, decoder_tanh, backend, check_inputs, tf32_split, seed)
         sizes = self.layer_sizes
-        self.synapses = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
-        bound = 1.0 / math.sqrt(pop_dim)  # grouped-conv default init of the PopSAN decoder
-        self.decoder_weight = nn.Parameter(torch.empty(act_dim, pop_dim).uniform_(-bound, bound))
-        self.decoder_bias = nn.Parameter(torch.empty(act_dim).uniform_(-bound, bound))
+        bound = self.decoder_init_bound
         # W = 0: alpha starts exactly uniform, every next-stage step sees the stage's mean rate
         self.shrink_weights = nn.ParameterList(
             nn.Parameter(torch.zeros(t_next, t)) for t, t_next in zip(stage_timesteps[:-1], stage_timesteps[1:]))
@@ -160,16 +133,6 @@ class MultiStagePopSAN(nn.Module):
 
     # ----------------------------------------------------------------------------------------
     @property
-    def backend(self) -> str:
-        return self._backend
-
-    @backend.setter
-    def backend(self, value: str) -> None:
-        if value not in BACKENDS:
-            raise ValueError(f"{type(self).__name__}: backend must be one of {BACKENDS}, got {value!r}")
-        self._backend = value
-
-    @property
     def n_stages(self) -> int:
         return len(self.stage_timesteps)
 
@@ -195,36 +158,13 @@ class MultiStagePopSAN(nn.Module):
         return sum(self.stage_layers[:stage])
 
     # ----------------------------------------------------------------------------------------
-    def _validate(self, obs) -> torch.Tensor:
-        name = type(self).__name__
-        if not isinstance(obs, torch.Tensor):
-            raise TypeError(f"{name} expects a torch.Tensor of observations, got {type(obs).__name__}")
-        if not obs.is_floating_point():
-            raise TypeError(f"{name} expects floating-point observations, got dtype {obs.dtype}")
-        if obs.dim() != 2 or obs.shape[1] != self.obs_dim:
-            raise ValueError(f"{name} expects observations of shape (batch, {self.obs_dim}), got {tuple(obs.shape)}")
-        if obs.device != self.encoder_mean.device:
-            raise ValueError(f"{name}: observations are on {obs.device} but the parameters are on "
-                             f"{self.encoder_mean.device}")
-        if self.check_inputs and not bool(torch.isfinite(obs).all()):
-            raise ValueError(f"{name}: observations contain NaN or inf")
-        return obs.to(self.encoder_mean.dtype)
-
     def _encode(self, obs: torch.Tensor) -> torch.Tensor:
         t1 = self.stage_timesteps[0]
         threshold = self.encoder_params.threshold
         if self.backend == "warp":
-            seed = None
-            if self.encoding == "bernoulli":
-                self._calls += 1
-                seed = (self.seed * 1_000_003 + self._calls) & 0x7FFFFFFF
+            seed = self._bernoulli_seed() if self.encoding == "bernoulli" else None
             return F.pop_encode(obs, self.encoder_mean, self.encoder_std, t1, threshold, seed)[0]
-        generator = None
-        if self.encoding == "bernoulli":
-            if self._generator is None or self._generator.device != obs.device:
-                self._generator = torch.Generator(device=obs.device)
-                self._generator.manual_seed(self.seed)
-            generator = self._generator
+        generator = self._torch_generator() if self.encoding == "bernoulli" else None
         return pop_encode_reference(obs, self.encoder_mean, self.encoder_std, t1, threshold, generator)
 
     def _spiking_layers(self, x: torch.Tensor, synapses: Sequence[nn.Linear], binary_input: bool) -> list[torch.Tensor]:

@@ -11,18 +11,14 @@ import math
 from collections.abc import Sequence
 
 import torch
-from torch import nn
 
 from . import functional as F
 from .params import EncoderParams, LIFParams
+from .population import BACKENDS, ENCODINGS, PopulationActorBase  # noqa: F401 - re-exported
 from .reference import pop_encode_reference, spiking_mlp_reference
 from .synapse import spike_linear
 
-BACKENDS = ("warp", "torch")
-ENCODINGS = ("deterministic", "bernoulli")
-
-
-class PopSAN(nn.Module):
+class PopSAN(PopulationActorBase):
     """Spiking actor: observation (B, obs_dim) -> action mean (B, act_dim).
 
     Parameters: `encoder_mean`, `encoder_std` (obs_dim, pop_dim), `synapses` (one nn.Linear per
@@ -51,39 +47,9 @@ class PopSAN(nn.Module):
         device: torch.device | str | None = None,
     ):
         super().__init__()
-        for name, value in (("obs_dim", obs_dim), ("act_dim", act_dim), ("pop_dim", pop_dim)):
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"PopSAN: {name} must be a positive int, got {value!r}")
-        if any((not isinstance(h, int)) or h < 1 for h in hidden_dims):
-            raise ValueError(f"PopSAN: hidden_dims must be positive ints, got {tuple(hidden_dims)}")
-        if mean_range[0] >= mean_range[1]:
-            raise ValueError(f"PopSAN: mean_range must be increasing, got {mean_range}")
-        if std_init <= 0:
-            raise ValueError(f"PopSAN: std_init must be > 0, got {std_init}")
-        if encoding not in ENCODINGS:
-            raise ValueError(f"PopSAN: encoding must be one of {ENCODINGS}, got {encoding!r}")
-        self.obs_dim, self.act_dim, self.pop_dim = obs_dim, act_dim, pop_dim
-        self.hidden_dims = tuple(hidden_dims)
         self.timesteps = timesteps
-        self.backend = backend
-        self.encoding = encoding
-        self.lif = lif
-        self.encoder_params = encoder
-        self.decoder_tanh = decoder_tanh
-        self.check_inputs = check_inputs
-        self.tf32_split = tf32_split
-        self.seed = int(seed)
-        self._calls = 0
-        self._generator: torch.Generator | None = None
-
-        means = torch.linspace(mean_range[0], mean_range[1], pop_dim).repeat(obs_dim, 1)
-        self.encoder_mean = nn.Parameter(means)
-        self.encoder_std = nn.Parameter(torch.full((obs_dim, pop_dim), float(std_init)))
-        sizes = (obs_dim * pop_dim, *self.hidden_dims, act_dim * pop_dim)
-        self.synapses = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
-        bound = 1.0 / math.sqrt(pop_dim)  # grouped-conv default init of the PopSAN decoder
-        self.decoder_weight = nn.Parameter(torch.empty(act_dim, pop_dim).uniform_(-bound, bound))
-        self.decoder_bias = nn.Parameter(torch.empty(act_dim).uniform_(-bound, bound))
+        self._setup_population(obs_dim, act_dim, hidden_dims, pop_dim, mean_range, std_init, encoding, lif,
+                               encoder, decoder_tanh, backend, check_inputs, tf32_split, seed)
         self.layer_names = ("encoder", *(f"hidden{i}" for i in range(len(self.hidden_dims))), "output")
         self._last_spikes: list = []
         self._accumulated: list[torch.Tensor] | None = None
@@ -102,49 +68,7 @@ class PopSAN(nn.Module):
             raise ValueError(f"PopSAN: timesteps must be an int >= 1, got {value!r}")
         self._timesteps = value
 
-    @property
-    def backend(self) -> str:
-        return self._backend
-
-    @backend.setter
-    def backend(self, value: str) -> None:
-        if value not in BACKENDS:
-            raise ValueError(f"PopSAN: backend must be one of {BACKENDS}, got {value!r}")
-        self._backend = value
-
-    @property
-    def layer_sizes(self) -> tuple[int, ...]:
-        """Neurons per spiking layer: encoder population, hidden layers, output population."""
-        return (self.obs_dim * self.pop_dim, *self.hidden_dims, self.act_dim * self.pop_dim)
-
     # ----------------------------------------------------------------------------------------
-    def _validate(self, obs) -> torch.Tensor:
-        if not isinstance(obs, torch.Tensor):
-            raise TypeError(f"PopSAN expects a torch.Tensor of observations, got {type(obs).__name__}")
-        if not obs.is_floating_point():
-            raise TypeError(f"PopSAN expects floating-point observations, got dtype {obs.dtype}")
-        if obs.dim() != 2 or obs.shape[1] != self.obs_dim:
-            raise ValueError(
-                f"PopSAN expects observations of shape (batch, {self.obs_dim}), got {tuple(obs.shape)}"
-            )
-        param_device = self.encoder_mean.device
-        if obs.device != param_device:
-            raise ValueError(f"PopSAN: observations are on {obs.device} but the parameters are on {param_device}")
-        if self.check_inputs and not bool(torch.isfinite(obs).all()):
-            raise ValueError("PopSAN: observations contain NaN or inf")
-        return obs.to(self.encoder_mean.dtype)
-
-    def _bernoulli_seed(self) -> int:
-        self._calls += 1
-        return (self.seed * 1_000_003 + self._calls) & 0x7FFFFFFF
-
-    def _torch_generator(self) -> torch.Generator:
-        device = self.encoder_mean.device
-        if self._generator is None or self._generator.device != device:
-            self._generator = torch.Generator(device=device)
-            self._generator.manual_seed(self.seed)
-        return self._generator
-
     def _forward_warp(self, obs: torch.Tensor) -> list[torch.Tensor]:
         seed = self._bernoulli_seed() if self.encoding == "bernoulli" else None
         spikes, _ = F.pop_encode(obs, self.encoder_mean, self.encoder_std, self.timesteps,
