@@ -49,5 +49,20 @@ def as_warp(t: torch.Tensor):
     return wp.from_torch(t, requires_grad=False, return_ctype=True)
 
 
+_launches: dict = {}
+
+
 def launch(kernel, dim, inputs, device: torch.device) -> None:
-    wp.launch(kernel, dim=dim, inputs=inputs, device=warp_device(device), stream=warp_stream(device))
+    """Launch `kernel`, replaying a recorded launch command when one exists for this kernel, shape and
+    device: only the argument slots are rewritten, which skips most of wp.launch's per-call Python work
+    (the eager SNN forward is bound by launch overhead at 4096 envs)."""
+    dim = dim if isinstance(dim, tuple) else (dim,)
+    key = (kernel, dim, device)
+    cmd = _launches.get(key)
+    if cmd is None:
+        cmd = wp.launch(kernel, dim=dim, inputs=inputs, device=warp_device(device), record_cmd=True)
+        _launches[key] = cmd
+    else:
+        for index, value in enumerate(inputs):
+            cmd.set_param_at_index_from_ctype(index, value)
+    cmd.launch(stream=warp_stream(device))
