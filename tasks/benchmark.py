@@ -66,8 +66,10 @@ def main(argv: list[str]) -> int:
     opts, overrides = _parse(argv)
     n, steps, warmup = int(opts["num_envs"]), int(opts["steps"]), int(opts["warmup"])
     t0 = time.perf_counter()
+    print(f"# building {opts['task']} with {n} envs ...", flush=True)
     env = tasks.make(opts["task"], num_envs=n, device=opts["device"], **overrides)
     build_s = time.perf_counter() - t0
+    print(f"# built in {build_s:.1f} s (model, solver, kernel compiles, CUDA graph capture); warming up", flush=True)
     dev = env.wp_device
     gen = torch.Generator(device=env.torch_device).manual_seed(0)
     pool = [torch.rand(n, env.num_actions, generator=gen, device=env.torch_device) * 2 - 1 for _ in range(8)]
@@ -77,7 +79,9 @@ def main(argv: list[str]) -> int:
         env.step(pool[k[0] % len(pool)])
         k[0] += 1
 
+    t1 = time.perf_counter()
     _time(env_step, warmup, dev)
+    print(f"# {warmup} warm-up steps took {time.perf_counter() - t1:.1f} s", flush=True)
     env_s = _time(env_step, steps, dev)
 
     env.reset()  # raw stepping starts from the standing pose, with no controller: zero joint torques
