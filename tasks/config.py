@@ -109,6 +109,11 @@ class ObservationsCfg:
     clip_observations: float = 100.0
     height_offset: float = 0.5  # height obs = clip(base_z - offset - h, -1, 1) * scale
     privileged: bool = True  # critic group adds friction, added mass, foot contact states
+    # "legged_gym" (default) or "pbrs_humanoid" (38 values for the MIT Humanoid; see tasks/observations.py)
+    layout: str = "legged_gym"
+    base_z_scale: float = 1.0 / 0.6565  # pbrs_humanoid: base z obs = z * scale (also the base-height phi's scale)
+    gait_period: float = 1.0  # pbrs_humanoid: phase = frac(t_since_reset / period); reference phase_freq 1 at dt
+    contact_schedule_eps: float = 0.2  # pbrs_humanoid: smoothness of the square-wave contact schedule
     # height-scan grid in the base's yaw frame [m]; None: legged_gym's 17 x 11 points, 0.1 m apart
     height_points_x: list[float] | None = None
     height_points_y: list[float] | None = None
@@ -122,6 +127,9 @@ class NoiseScales:
     dof_pos: float = 0.01
     dof_vel: float = 1.5
     height_measurements: float = 0.1
+    # pbrs_humanoid layout only (reference values in tasks/humanoid.py)
+    base_z: float = 0.05
+    contact: float = 0.1
 
 
 @dataclass
@@ -159,6 +167,11 @@ class RewardsCfg:
     torque_limits: float = 0.0
     feet_contact_forces: float = 0.0
     no_fly: float = 0.0  # 1 when exactly one foot is in contact (legged_gym's Cassie)
+    # potential-based shaping (Jeon et al. 2023): (phi(s') - phi(s)) / dt, 0 on the first step after
+    # a reset and on a done step; phis in tasks/rewards.py
+    ori_pb: float = 0.0
+    base_height_pb: float = 0.0
+    joint_reg_pb: float = 0.0
     # parameters
     only_positive_rewards: bool = True
     tracking_sigma: float = 0.25
@@ -168,6 +181,20 @@ class RewardsCfg:
     base_height_target: float = 1.0
     max_contact_force: float = 100.0
     feet_air_time_target: float = 0.5
+    # tracking_lin_vel error per axis divided by (1 + |cmd|) (the PBRS humanoid's variant)
+    tracking_lin_vel_normalized: bool = False
+    pbrs_sigma: float = 0.5  # sigma of the PBRS phis' exp kernels
+    pbrs_base_height_scale: float = 1.0 / 0.6565  # base-height phi error = (h - target) * scale
+
+
+@dataclass
+class TerminationCfg:
+    """Extra termination rules (None = off), on top of the contact terminations and the time-out."""
+
+    max_lin_vel: float | None = None  # |v_base| > this
+    max_ang_vel: float | None = None  # |omega_base| > this
+    max_tilt: float | None = None  # |g_x| or |g_y| of the projected gravity > this
+    min_base_height: float | None = None  # base z above the ground below this
 
 
 @dataclass
@@ -205,6 +232,7 @@ class LocomotionCfg:
     observations: ObservationsCfg = field(default_factory=ObservationsCfg)
     noise: NoiseCfg = field(default_factory=NoiseCfg)
     rewards: RewardsCfg = field(default_factory=RewardsCfg)
+    termination: TerminationCfg = field(default_factory=TerminationCfg)
     domain_rand: DomainRandCfg = field(default_factory=DomainRandCfg)
     terrain: TerrainCfg = field(default_factory=TerrainCfg)
 
@@ -247,5 +275,7 @@ def validate(cfg: LocomotionCfg) -> None:
         raise ValueError(f"terrain.mesh_type must be 'plane' or 'heightfield', got {cfg.terrain.mesh_type!r}")
     if not cfg.asset.urdf:
         raise ValueError("asset.urdf is empty: the task must name its robot file")
+    if cfg.observations.layout not in ("legged_gym", "pbrs_humanoid"):
+        raise ValueError(f"observations.layout must be 'legged_gym' or 'pbrs_humanoid', got {cfg.observations.layout!r}")
     if not cfg.env.episode_length_s > 0:
         raise ValueError(f"env.episode_length_s must be > 0, got {cfg.env.episode_length_s!r}")

@@ -18,52 +18,39 @@ def gaussian_stimulation(o: float, mu: float, sigma: float) -> float:
 
 
 @wp.kernel
-def pop_encode_deterministic_forward(
+def pop_encode_forward(
     obs: wp.array2d(dtype=float),
     mean: wp.array2d(dtype=float),
     std: wp.array2d(dtype=float),
     timesteps: int,
     threshold: float,
-    stimulation: wp.array2d(dtype=float),
-    spikes: wp.array3d(dtype=float),
-):
-    """Regular spike trains: v += A; spike = [v > threshold]; v -= threshold * spike (soft reset)."""
-    b, d, p = wp.tid()
-    pop = mean.shape[1]
-    n = d * pop + p
-    a = gaussian_stimulation(obs[b, d], mean[d, p], std[d, p])
-    stimulation[b, n] = a
-    v = float(0.0)
-    for t in range(timesteps):
-        v = v + a
-        s = float(0.0)
-        if v > threshold:
-            s = 1.0
-        spikes[t, b, n] = s
-        v = v - threshold * s
-
-
-@wp.kernel
-def pop_encode_bernoulli_forward(
-    obs: wp.array2d(dtype=float),
-    mean: wp.array2d(dtype=float),
-    std: wp.array2d(dtype=float),
-    timesteps: int,
+    bernoulli: int,
     seed: int,
     stimulation: wp.array2d(dtype=float),
     spikes: wp.array3d(dtype=float),
 ):
-    """Probabilistic spikes: Bernoulli(A) at every step, from a counter-based RNG per neuron."""
+    """Spike trains of all T steps from A = exp(-(o - mu)^2 / 2 sigma^2), computed once.
+
+    bernoulli = 0: regular trains, v += A; spike = [v > threshold]; v -= threshold * spike (soft reset).
+    bernoulli = 1: spike ~ Bernoulli(A) at every step, from a counter-based RNG per neuron and `seed`.
+    """
     b, d, p = wp.tid()
     pop = mean.shape[1]
     n = d * pop + p
     a = gaussian_stimulation(obs[b, d], mean[d, p], std[d, p])
     stimulation[b, n] = a
     state = wp.rand_init(seed, b * mean.shape[0] * pop + n)
+    v = float(0.0)
     for t in range(timesteps):
         s = float(0.0)
-        if wp.randf(state) < a:
-            s = 1.0
+        if bernoulli != 0:
+            if wp.randf(state) < a:
+                s = 1.0
+        else:
+            v = v + a
+            if v > threshold:
+                s = 1.0
+            v = v - threshold * s
         spikes[t, b, n] = s
 
 

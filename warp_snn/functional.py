@@ -25,17 +25,11 @@ class _PopEncode(torch.autograd.Function):
         n = obs_dim * pop
         stimulation = torch.empty(batch, n, device=obs.device, dtype=obs.dtype)
         spikes = torch.empty(timesteps, batch, n, device=obs.device, dtype=obs.dtype)
-        dim = (batch, obs_dim, pop)
-        if bernoulli_seed is None:
-            inputs = [as_warp(obs), as_warp(mean), as_warp(std), timesteps, threshold,
-                      as_warp(stimulation), as_warp(spikes)]
-            launch(ek.pop_encode_deterministic_forward, dim, inputs, obs.device)
-            ctx.carry = 1.0 - threshold
-        else:
-            inputs = [as_warp(obs), as_warp(mean), as_warp(std), timesteps, int(bernoulli_seed),
-                      as_warp(stimulation), as_warp(spikes)]
-            launch(ek.pop_encode_bernoulli_forward, dim, inputs, obs.device)
-            ctx.carry = 0.0
+        bernoulli = bernoulli_seed is not None
+        inputs = [as_warp(obs), as_warp(mean), as_warp(std), timesteps, threshold, int(bernoulli),
+                  int(bernoulli_seed) if bernoulli else 0, as_warp(stimulation), as_warp(spikes)]
+        launch(ek.pop_encode_forward, (batch, obs_dim, pop), inputs, obs.device)
+        ctx.carry = 0.0 if bernoulli else 1.0 - threshold
         ctx.save_for_backward(obs, mean, std, stimulation)
         ctx.timesteps = timesteps
         ctx.mark_non_differentiable(stimulation)

@@ -21,6 +21,25 @@ from .export import PopSANInference
 from .popsan import PopSAN
 
 
+def setup_actor_io(model: MLPModel, obs: TensorDict, obs_groups: dict[str, list[str]], obs_set: str,
+                   output_dim: int, obs_normalization: bool, distribution_cfg: dict | None,
+                   check_distribution=None) -> int:
+    """What MLPModel.__init__ does besides building its MLP: observation groups, the optional
+    normaliser and the output distribution. Returns the width the network must output."""
+    nn.Module.__init__(model)
+    model.obs_groups, model.obs_dim = model._get_obs_dim(obs, obs_groups, obs_set)
+    model.obs_normalization = obs_normalization
+    model.obs_normalizer = EmpiricalNormalization(model.obs_dim) if obs_normalization else nn.Identity()
+    if distribution_cfg is None:
+        model.distribution = None
+        return output_dim
+    dist_class, dist_cfg = resolve_class(distribution_cfg)
+    if check_distribution is not None:
+        check_distribution(dist_class)
+    model.distribution = dist_class(output_dim, **dist_cfg)
+    return model.distribution.input_dim
+
+
 class PopSANActorModel(MLPModel):
     def __init__(
         self,
@@ -40,17 +59,7 @@ class PopSANActorModel(MLPModel):
         distribution_cfg: dict | None = None,
         activation: str | None = None,  # accepted for config symmetry with MLPModel; a PopSAN has none
     ) -> None:
-        nn.Module.__init__(self)
-        self.obs_groups, self.obs_dim = self._get_obs_dim(obs, obs_groups, obs_set)
-        self.obs_normalization = obs_normalization
-        self.obs_normalizer = EmpiricalNormalization(self.obs_dim) if obs_normalization else nn.Identity()
-        if distribution_cfg is not None:
-            dist_class, dist_cfg = resolve_class(distribution_cfg)
-            self.distribution = dist_class(output_dim, **dist_cfg)
-            out_dim = self.distribution.input_dim
-        else:
-            self.distribution = None
-            out_dim = output_dim
+        out_dim = setup_actor_io(self, obs, obs_groups, obs_set, output_dim, obs_normalization, distribution_cfg)
         self.mlp = PopSAN(self.obs_dim, out_dim, hidden_dims=tuple(hidden_dims), pop_dim=pop_dim,
                           timesteps=timesteps, mean_range=tuple(mean_range), std_init=std_init,
                           encoding=encoding, decoder_tanh=decoder_tanh, backend=backend,

@@ -12,16 +12,14 @@ import math
 
 import torch
 from rsl_rl.models import MLPModel
-from rsl_rl.modules import EmpiricalNormalization
 from rsl_rl.modules.distribution import GaussianDistribution, HeteroscedasticGaussianDistribution
-from rsl_rl.utils import resolve_class
 from tensordict import TensorDict
 from torch import nn
 from torch.distributions import Normal
 
 from .multistage import MultiStagePopSAN
 from .multistage_export import MultiStagePopSANInference
-from .rsl_rl_actor import ExportedSpikingActor
+from .rsl_rl_actor import ExportedSpikingActor, setup_actor_io
 
 
 class MultiStagePopSANActorModel(MLPModel):
@@ -45,19 +43,13 @@ class MultiStagePopSANActorModel(MLPModel):
         distribution_cfg: dict | None = None,
         activation: str | None = None,  # accepted for config symmetry with MLPModel; a PopSAN has none
     ) -> None:
-        nn.Module.__init__(self)
-        self.obs_groups, self.obs_dim = self._get_obs_dim(obs, obs_groups, obs_set)
-        self.obs_normalization = obs_normalization
-        self.obs_normalizer = EmpiricalNormalization(self.obs_dim) if obs_normalization else nn.Identity()
-        if distribution_cfg is not None:
-            dist_class, dist_cfg = resolve_class(distribution_cfg)
+        def check(dist_class) -> None:
             if not issubclass(dist_class, GaussianDistribution) or issubclass(
                     dist_class, HeteroscedasticGaussianDistribution):
                 raise ValueError("MultiStagePopSANActorModel: the heads share one state-independent std, so the "
                                  f"distribution must be a GaussianDistribution, got {dist_class.__name__}")
-            self.distribution = dist_class(output_dim, **dist_cfg)
-        else:
-            self.distribution = None
+
+        setup_actor_io(self, obs, obs_groups, obs_set, output_dim, obs_normalization, distribution_cfg, check)
         self.mlp = MultiStagePopSAN(
             self.obs_dim, output_dim, hidden_dims=tuple(hidden_dims), stage_timesteps=tuple(stage_timesteps),
             stage_layers=None if stage_layers is None else tuple(stage_layers), pop_dim=pop_dim,
