@@ -30,7 +30,7 @@ class PlayCfg:
 
 
 def deterministic_task_cfg(task, num_envs: int, command: list[float]):
-    """The task config with noise, pushes and randomization off and a fixed command."""
+    """The task config with noise, pushes, randomization and random initial states off and a fixed command."""
     if len(command) != 3:
         raise ValueError(f"command must be [vx, vy, yaw_rate], got {command}")
     task = copy.deepcopy(task)
@@ -39,6 +39,8 @@ def deterministic_task_cfg(task, num_envs: int, command: list[float]):
     task.domain_rand.push_robots = False
     task.domain_rand.randomize_friction = False
     task.domain_rand.randomize_base_mass = False
+    task.init_state.base_vel_range = 0.0  # start at rest in the default pose
+    task.init_state.joint_pos_scale_range = (1.0, 1.0)
     r = task.commands.ranges
     r.lin_vel_x, r.lin_vel_y, r.ang_vel_yaw = ((float(c), float(c)) for c in command)
     task.commands.heading_command = False
