@@ -112,7 +112,7 @@ class ObservationsCfg:
     # "legged_gym" (default) or "pbrs_humanoid" (38 values for the MIT Humanoid; see tasks/observations.py)
     layout: str = "legged_gym"
     base_z_scale: float = 1.0 / 0.6565  # pbrs_humanoid: base z obs = z * scale (also the base-height phi's scale)
-    gait_period: float = 1.0  # pbrs_humanoid: phase = frac(t_since_reset / period); reference phase_freq 1 at dt
+    gait_period: float = 1.0  # pbrs_humanoid: phase = frac(t_since_reset / period), 1 s as in the reference
     contact_schedule_eps: float = 0.2  # pbrs_humanoid: smoothness of the square-wave contact schedule
     # height-scan grid in the base's yaw frame [m]; None: legged_gym's 17 x 11 points, 0.1 m apart
     height_points_x: list[float] | None = None
@@ -276,6 +276,7 @@ def validate(cfg: LocomotionCfg) -> None:
     if not cfg.asset.urdf:
         raise ValueError("asset.urdf is empty: the task must name its robot file")
     if cfg.observations.layout not in ("legged_gym", "pbrs_humanoid"):
-        raise ValueError(f"observations.layout must be 'legged_gym' or 'pbrs_humanoid', got {cfg.observations.layout!r}")
+        layout = cfg.observations.layout
+        raise ValueError(f"observations.layout must be 'legged_gym' or 'pbrs_humanoid', got {layout!r}")
     if not cfg.env.episode_length_s > 0:
         raise ValueError(f"env.episode_length_s must be > 0, got {cfg.env.episode_length_s!r}")

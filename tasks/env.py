@@ -14,6 +14,11 @@ and is overwritten by step k + 2.
 Warp kernels run on Warp's (blocking) stream of the device, which orders itself with PyTorch's
 default stream; torch work on a non-default torch stream must synchronise with it explicitly.
 
+Terminations: contact (> 1 N) on the termination bodies, the optional state rules of
+`cfg.termination` (|v|, |omega|, tilt, base height above ground; all off by default), time-out.
+`cfg.observations.layout` picks the observation kernel ("legged_gym" or "pbrs_humanoid", see
+`tasks/observations.py`).
+
 Non-finite actions are replaced by 0 (i.e. the default joint angles); their count is logged as
 `Metrics/nan_action_entries`. An env whose state turns non-finite is reset in the same step, gets
 reward 0, is reported done (not a time-out), and is counted in `Metrics/nonfinite_resets`.
@@ -151,6 +156,15 @@ def termination_kernel(
     n_term: int,
     invalid: wp.array[wp.int32],
     max_episode_length: int,
+    lin_vel_b: wp.array[wp.vec3],
+    ang_vel_b: wp.array[wp.vec3],
+    proj_gravity: wp.array[wp.vec3],
+    base_pos: wp.array[wp.vec3],
+    ground_z: wp.array[float],
+    max_lin_vel: float,  # <= 0: rule off (same for the next three)
+    max_ang_vel: float,
+    max_tilt: float,
+    min_base_height: float,
     episode_length: wp.array[wp.int32],
     terminated: wp.array[wp.int32],
     time_outs: wp.array[float],
@@ -166,6 +180,16 @@ def termination_kernel(
     for k in range(n_term):
         if wp.length(contact_force[e * contact_rows + k]) > 1.0:
             term = 1
+    # state rules (the PBRS humanoid's check_termination)
+    if max_lin_vel > 0.0 and wp.length(lin_vel_b[e]) > max_lin_vel:
+        term = 1
+    if max_ang_vel > 0.0 and wp.length(ang_vel_b[e]) > max_ang_vel:
+        term = 1
+    g = proj_gravity[e]
+    if max_tilt > 0.0 and (wp.abs(g[0]) > max_tilt or wp.abs(g[1]) > max_tilt):
+        term = 1
+    if min_base_height > 0.0 and base_pos[e][2] - ground_z[e] < min_base_height:
+        term = 1
     out = int(0)
     if n > max_episode_length:
         out = 1
@@ -213,10 +237,12 @@ def reset_kernel(
     last_contacts: wp.array2d[wp.int32],
     episode_length: wp.array[wp.int32],
     episode_sums: wp.array2d[float],
+    pb_valid: wp.array[wp.int32],
 ):
     e = wp.tid()
     if not done_mask[e]:
         return
+    pb_valid[e] = 0  # no previous potential: the PBRS terms are 0 on the next step
     rng = wp.rand_init(seed, e)
     qb = e * coords_per_env
     db = e * dofs_per_env
@@ -504,6 +530,8 @@ class LocomotionEnv:
         self.counts = z(3, dtype=wp.int32)
         self.nan_actions = z(1, dtype=wp.int32)
         self.ground_z = z(n, dtype=f32)
+        self.pb_prev = z((n, 3), dtype=f32)  # previous PBRS potentials: orientation, base height, joint reg
+        self.pb_valid = z(n, dtype=wp.int32)  # 0 right after a reset: pb_prev is stale
         self._empty_heights = z((n, 0), dtype=f32)
         self._env_origins_wp = wp.from_torch(self.env_origins.contiguous(), dtype=wp.vec3)
 
@@ -512,9 +540,14 @@ class LocomotionEnv:
         self.reward_names = [t for t, w in zip(rew_mod.REWARD_TERMS, weights, strict=True) if w != 0.0]
         self._reward_cols = [i for i, w in enumerate(weights) if w != 0.0]
 
-        self.num_obs = obs_dim = 12 + 3 * a + self.num_heights
+        layout = cfg.observations.layout
+        if layout == "pbrs_humanoid" and self.num_heights:
+            raise ValueError("observations.layout='pbrs_humanoid' has no height scan: "
+                             "set terrain.measure_heights=False")
+        widths = obs_mod.policy_layout(a, self.num_heights, layout, self.n_feet)
+        self.num_obs = obs_dim = sum(w for _, w in widths)
         self.num_privileged_obs = obs_dim + (2 + self.n_feet if cfg.observations.privileged else 0)
-        self._noise_vec = arr(obs_mod.noise_vector(cfg, a, self.num_heights))
+        self._noise_vec = arr(obs_mod.noise_vector(cfg, a, self.num_heights, self.n_feet))
         self._obs = [z((n, self.num_obs), dtype=f32) for _ in range(2)]
         self._critic = [z((n, self.num_privileged_obs), dtype=f32) for _ in range(2)]
         self._obs_dicts = [
@@ -709,29 +742,7 @@ class LocomotionEnv:
         self._refresh_root_state()
         if self._cpu_diverged:
             self.invalid.fill_(1)
-        wp.launch(
-            termination_kernel,
-            dim=self.num_envs,
-            inputs=[
-                self.contact_sensor.total_force,
-                self.contact_rows,
-                self.n_term,
-                self.invalid,
-                self.max_episode_length,
-            ],
-            outputs=[
-                self.episode_length,
-                self.terminated,
-                self.time_outs,
-                self.dones,
-                self.done_mask,
-                self.world_mask,
-                self.counts,
-            ],
-        )
-        if self.scanner is not None and self.cfg.rewards.base_height != 0.0:
-            heights = self.scanner.sample(self.base_pos_t, self.base_quat_t)
-            torch.mean(heights, dim=1, out=self._ground_z_t)
+        self._check_terminations()
         self._compute_rewards()
         self._toc("rewards")
         self._log_episodes()
@@ -754,6 +765,46 @@ class LocomotionEnv:
         self._toc("resets")
         self._compute_observations()
         self._toc("observations")
+
+    def _check_terminations(self) -> None:
+        """Contact, state-rule (`cfg.termination`), time-out and non-finite terminations -> dones."""
+        r, tc = self.cfg.rewards, self.cfg.termination
+        if self.scanner is not None and (r.base_height != 0.0 or r.base_height_pb != 0.0 or tc.min_base_height):
+            heights = self.scanner.sample(self.base_pos_t, self.base_quat_t)
+            torch.mean(heights, dim=1, out=self._ground_z_t)
+
+        def rule(x):
+            return float(x) if x is not None else 0.0
+
+        wp.launch(
+            termination_kernel,
+            dim=self.num_envs,
+            inputs=[
+                self.contact_sensor.total_force,
+                self.contact_rows,
+                self.n_term,
+                self.invalid,
+                self.max_episode_length,
+                self.lin_vel_b,
+                self.ang_vel_b,
+                self.proj_gravity,
+                self.base_pos,
+                self.ground_z,
+                rule(tc.max_lin_vel),
+                rule(tc.max_ang_vel),
+                rule(tc.max_tilt),
+                rule(tc.min_base_height),
+            ],
+            outputs=[
+                self.episode_length,
+                self.terminated,
+                self.time_outs,
+                self.dones,
+                self.done_mask,
+                self.world_mask,
+                self.counts,
+            ],
+        )
 
     def _compute_rewards(self) -> None:
         info, r = self.robot, self.cfg.rewards
@@ -790,16 +841,20 @@ class LocomotionEnv:
                 self.n_feet,
                 self.terminated,
                 self.invalid,
+                self.dones,
                 self.feet_air_time,
                 self.last_contacts,
                 r.tracking_sigma,
+                int(r.tracking_lin_vel_normalized),
                 r.base_height_target,
                 r.max_contact_force,
                 r.feet_air_time_target,
+                r.pbrs_sigma,
+                r.pbrs_base_height_scale,
                 self.dt,
                 int(r.only_positive_rewards),
             ],
-            outputs=[self.rewards, self.term_values, self.episode_sums],
+            outputs=[self.rewards, self.term_values, self.episode_sums, self.pb_prev, self.pb_valid],
         )
 
     def _log_episodes(self) -> None:
@@ -813,7 +868,7 @@ class LocomotionEnv:
             self._ep_means = torch.where(count > 0, means, self._ep_means)
         log = {f"Episode_Reward/{name}": v for name, v in zip(self.reward_names, self._ep_means.unbind(), strict=True)}
         counts = self._counts_t.to(torch.float32)
-        log["Episode_Termination/base_contact"] = counts[0]
+        log["Episode_Termination/base_contact"] = counts[0]  # also counts the cfg.termination state rules
         log["Episode_Termination/time_out"] = counts[1]
         log["Metrics/nonfinite_resets"] = counts[2]
         log["Metrics/nan_action_entries"] = self._nan_actions_t[0].to(torch.float32)
@@ -860,6 +915,7 @@ class LocomotionEnv:
                 self.last_contacts,
                 self.episode_length,
                 self.episode_sums,
+                self.pb_valid,
             ],
         )
         newton.eval_fk(self.model, self.state.joint_q, self.state.joint_qd, self.state, mask=self.done_mask)
@@ -921,6 +977,41 @@ class LocomotionEnv:
             if getattr(self, "_heights_src", None) is not sampled:
                 self._heights_src, self._heights_wp = sampled, wp.from_torch(sampled)
             heights = self._heights_wp
+        if o.layout == "pbrs_humanoid":
+            wp.launch(
+                obs_mod.pbrs_observation_kernel,
+                dim=self.num_envs,
+                inputs=[
+                    self.lin_vel_b,
+                    self.ang_vel_b,
+                    self.proj_gravity,
+                    self.base_pos,
+                    self.commands,
+                    self.state.joint_q,
+                    self.state.joint_qd,
+                    self._q_index,
+                    self._qd_index,
+                    info.coords_per_env,
+                    info.dofs_per_env,
+                    self.episode_length,
+                    self.dt,
+                    o.gait_period,
+                    o.contact_schedule_eps,
+                    o.base_z_scale,
+                    o.clip_observations,
+                    self._noise_vec,
+                    self._next_seed(self._S_NOISE),
+                    self.friction,
+                    self.added_mass,
+                    self.contact_sensor.total_force,
+                    self.contact_rows,
+                    self.n_term + self.n_pen,
+                    self.n_feet,
+                    int(o.privileged),
+                ],
+                outputs=[self._obs[self._obs_slot], self._critic[self._obs_slot]],
+            )
+            return
         wp.launch(
             obs_mod.observation_kernel,
             dim=self.num_envs,

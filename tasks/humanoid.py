@@ -1,12 +1,21 @@
 """MIT Humanoid (10 leg joints, fixed arms; authored in tasks/robot_models/mit_humanoid.xml) with the
-PBRS humanoid setup's simulation, control and command values (Jeon et al. 2023, legged_gym port).
+PBRS humanoid setup (Jeon et al. 2023, "Benchmarking Potential Based Rewards for Learning Humanoid
+Locomotion", legged_gym port se-hwan/pbrs-humanoid).
 
 sim dt 0.001 s, decimation 10 (100 Hz policy), Kp 30 / Kd 5, action scale 1, actions clipped to +-10,
 5 s episodes with commands resampled every 5 s (v_x in [0, 4.5], v_y +-0.75, yaw +-2, no heading
 mode), pushes every 2.5 s, no friction or mass randomisation, flat ground, its "true" reward terms
-(tracking 10 / 5, action rate, torques, limits, termination -100) and hidden sizes (256, 256, 256)
-with learning rate 1e-5. Not implemented yet: the PBRS 38-dimensional observation layout and the
-potential-based shaping terms; the task uses the legged_gym observation layout (42 values).
+(tracking 10 / 5 with the lin-vel error normalised by 1 + |cmd|, action rate, torques, limits,
+termination -100) and hidden sizes (256, 256, 256) with learning rate 1e-5.
+PBRS parts: the 38-value observation layout (observations.layout = "pbrs_humanoid": base z / 0.6565,
+body lin / ang velocity, projected gravity, commands, contact schedule, sin / cos of a 1 s gait phase,
+absolute joint positions and velocities, 2 foot contact flags) with the reference's noise
+(base_z 0.05, dof_pos 0.005, dof_vel 0.01, lin_vel 0.1, ang_vel 0.05, gravity 0.05, contact 0.1);
+the potential-based terms ori_pb, base_height_pb, joint_reg_pb at weight 1 (phis in tasks/rewards.py,
+sigma 0.5, base height target 0.62 m); and the terminations |v| > 10 m/s, |omega| > 5 rad/s,
+|g_x| or |g_y| > 0.7, base z < 0.3 m, besides contacts on base, legs and arms.
+Not reproduced: action_rate2, the ang-vel error's 2/pi scaling, the reference's reset_to_range
+initial-state sampling and its random initial phase (rsl-rl's random initial episode lengths stand in).
 """
 
 from __future__ import annotations
@@ -55,6 +64,20 @@ def humanoid_cfg() -> LocomotionCfg:
     r.dof_acc = 0.0
     r.feet_air_time = 0.0
     r.collision = 0.0
+    r.tracking_lin_vel_normalized = True
+    r.ori_pb = 1.0
+    r.base_height_pb = 1.0
+    r.joint_reg_pb = 1.0
+    r.pbrs_sigma = 0.5
+    o = cfg.observations
+    o.layout = "pbrs_humanoid"
+    o.base_z_scale = 1.0 / 0.6565
+    o.gait_period = 1.0
+    ns = cfg.noise.scales
+    ns.base_z, ns.dof_pos, ns.dof_vel, ns.contact = 0.05, 0.005, 0.01, 0.1
+    ns.lin_vel, ns.ang_vel, ns.gravity = 0.1, 0.05, 0.05
+    t = cfg.termination
+    t.max_lin_vel, t.max_ang_vel, t.max_tilt, t.min_base_height = 10.0, 5.0, 0.7, 0.3
     return cfg
 
 

@@ -5,6 +5,19 @@ Policy row: [lin_vel_b*2 (3), ang_vel_b*0.25 (3), projected gravity (3), command
 235 with the 187-point scan. Uniform noise U(-1, 1) * noise_vec is added to the policy row only.
 Critic row: the same terms without noise, then privileged terms: friction, added base mass and
 one contact flag per foot.
+
+`observations.layout = "pbrs_humanoid"` (Jeon et al. 2023, MIT Humanoid; `pbrs_observation_kernel`):
+[base z * base_z_scale (1), lin_vel_b (3), ang_vel_b (3), projected gravity (3), commands (3),
+contact schedule (1), sin(2 pi phase), cos(2 pi phase) (2), q absolute (A), qd (A), foot contact
+flags (F)], unscaled apart from base z; 38 for the humanoid (A = 10, F = 2). phase = frac(t / T) with
+t = episode_length * policy dt (time since reset) and T = observations.gait_period (1 s as in the
+reference, whose phase also advances by dt per step mod 1; it starts it at a random value, here
+rsl-rl's random initial episode lengths do that). Contact schedule = sin(p) / (2 sqrt(sin(p)^2 +
+eps^2)) + 1/2, p = 2 pi phase, eps = observations.contact_schedule_eps (0.2). Base z is the world z
+of the base (the reference's root z; the height above ground on a plane). A foot is in contact when
+its contact force z > 1 N. Noise amplitudes (x noise_level): base z noise.base_z * base_z_scale,
+lin_vel, ang_vel, gravity, dof_pos, dof_vel, contact noise.contact; the critic row is the same
+without noise plus the privileged terms.
 """
 
 from __future__ import annotations
@@ -15,9 +28,13 @@ import warp as wp
 from .config import LocomotionCfg
 
 
-def policy_layout(num_actions: int, num_heights: int) -> list[tuple[str, int]]:
+def policy_layout(num_actions: int, num_heights: int, layout: str = "legged_gym",
+                  num_feet: int = 2) -> list[tuple[str, int]]:
     """(name, width) of each policy observation slice, in order."""
     a = num_actions
+    if layout == "pbrs_humanoid":
+        return [("base_z", 1), ("lin_vel", 3), ("ang_vel", 3), ("gravity", 3), ("commands", 3),
+                ("contact_schedule", 1), ("phase", 2), ("dof_pos", a), ("dof_vel", a), ("contact", num_feet)]
     layout = [("lin_vel", 3), ("ang_vel", 3), ("gravity", 3), ("commands", 3), ("dof_pos", a), ("dof_vel", a)]
     layout.append(("actions", a))
     if num_heights:
@@ -29,10 +46,18 @@ def privileged_layout(num_feet: int) -> list[tuple[str, int]]:
     return [("friction", 1), ("added_mass", 1), ("foot_contact", num_feet)]
 
 
-def noise_vector(cfg: LocomotionCfg, num_actions: int, num_heights: int) -> np.ndarray:
+def noise_vector(cfg: LocomotionCfg, num_actions: int, num_heights: int, num_feet: int = 2) -> np.ndarray:
     """Per-element noise amplitude of the policy row (legged_gym `_get_noise_scale_vec`)."""
     ns, sc = cfg.noise.scales, cfg.observations.scales
     level = cfg.noise.noise_level if cfg.noise.add_noise else 0.0
+    layout = cfg.observations.layout
+    if layout == "pbrs_humanoid":
+        per = {"base_z": ns.base_z * cfg.observations.base_z_scale, "lin_vel": ns.lin_vel, "ang_vel": ns.ang_vel,
+               "gravity": ns.gravity, "commands": 0.0, "contact_schedule": 0.0, "phase": 0.0,
+               "dof_pos": ns.dof_pos, "dof_vel": ns.dof_vel, "contact": ns.contact}
+        parts = [np.full(w, per[name] * level, np.float32)
+                 for name, w in policy_layout(num_actions, 0, layout, num_feet)]
+        return np.concatenate(parts)
     per = {
         "lin_vel": ns.lin_vel * sc.lin_vel,
         "ang_vel": ns.ang_vel * sc.ang_vel,
@@ -111,6 +136,87 @@ def observation_kernel(
         critic[e, k + h] = wp.clamp(bz - height_offset - heights[e, h], -1.0, 1.0) * scale_height
     n_pol = k + num_heights
     # noisy, clipped policy copy; clip the critic too
+    for i in range(n_pol):
+        x = critic[e, i]
+        amp = noise_vec[i]
+        y = x
+        if amp != 0.0:
+            y = x + (2.0 * wp.randf(rng) - 1.0) * amp
+        policy[e, i] = wp.clamp(y, -clip, clip)
+        critic[e, i] = wp.clamp(x, -clip, clip)
+    if privileged != 0:
+        critic[e, n_pol] = friction[e]
+        critic[e, n_pol + 1] = added_mass[e]
+        for f in range(n_feet):
+            c = float(0.0)
+            if contact_force[e * contact_rows + feet_row0 + f][2] > 1.0:
+                c = 1.0
+            critic[e, n_pol + 2 + f] = c
+
+
+@wp.kernel
+def pbrs_observation_kernel(
+    lin_vel_b: wp.array[wp.vec3],
+    ang_vel_b: wp.array[wp.vec3],
+    proj_gravity: wp.array[wp.vec3],
+    base_pos: wp.array[wp.vec3],
+    commands: wp.array2d[float],
+    joint_q: wp.array[float],
+    joint_qd: wp.array[float],
+    q_index: wp.array[wp.int32],
+    qd_index: wp.array[wp.int32],
+    coords_per_env: int,
+    dofs_per_env: int,
+    episode_length: wp.array[wp.int32],
+    dt: float,
+    gait_period: float,
+    eps: float,
+    scale_base_z: float,
+    clip: float,
+    noise_vec: wp.array[float],
+    seed: int,
+    friction: wp.array[float],
+    added_mass: wp.array[float],
+    contact_force: wp.array[wp.vec3],
+    contact_rows: int,
+    feet_row0: int,
+    n_feet: int,
+    privileged: int,
+    # outputs
+    policy: wp.array2d[float],
+    critic: wp.array2d[float],
+):
+    e = wp.tid()
+    rng = wp.rand_init(seed, e)
+    na = q_index.shape[0]
+    v = lin_vel_b[e]
+    w = ang_vel_b[e]
+    g = proj_gravity[e]
+    critic[e, 0] = base_pos[e][2] * scale_base_z
+    for i in range(3):
+        critic[e, 1 + i] = v[i]
+        critic[e, 4 + i] = w[i]
+        critic[e, 7 + i] = g[i]
+        critic[e, 10 + i] = commands[e, i]
+    t = float(episode_length[e]) * dt
+    phase = t / gait_period - wp.floor(t / gait_period)
+    p = 2.0 * wp.pi * phase
+    sp = wp.sin(p)
+    critic[e, 13] = sp / (2.0 * wp.sqrt(sp * sp + eps * eps)) + 0.5
+    critic[e, 14] = sp
+    critic[e, 15] = wp.cos(p)
+    qb = e * coords_per_env
+    qdb = e * dofs_per_env
+    for j in range(na):
+        critic[e, 16 + j] = joint_q[qb + q_index[j]]
+        critic[e, 16 + na + j] = joint_qd[qdb + qd_index[j]]
+    k = 16 + 2 * na
+    for f in range(n_feet):
+        c = float(0.0)
+        if contact_force[e * contact_rows + feet_row0 + f][2] > 1.0:
+            c = 1.0
+        critic[e, k + f] = c
+    n_pol = k + n_feet
     for i in range(n_pol):
         x = critic[e, i]
         amp = noise_vec[i]

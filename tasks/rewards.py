@@ -4,6 +4,21 @@ Each term is a `@wp.func` returning its unweighted value; `reward_kernel` multip
 weight (config weight x policy dt) and skips the term entirely when that weight is 0. The total
 is clipped at 0 when `only_positive_rewards` is set; the termination term is added after the clip.
 Adding a term: one `@wp.func`, one name in `REWARD_TERMS`, one branch, one config field.
+
+Potential-based shaping terms (Jeon et al. 2023, "Benchmarking Potential Based Rewards for Learning
+Humanoid Locomotion"): ori_pb, base_height_pb, joint_reg_pb = (phi(s') - phi(s)) / dt with dt the
+policy dt, so that weight x dt x term = weight x (phi(s') - phi(s)). s is the state the previous step
+ended in (kept per env in `pb_prev`), s' the current one. The term is 0 on the first step after a
+reset (`pb_valid` = 0, set by the reset kernel) and on a done step (the reference's `~reset_buf` mask).
+With sigma = rewards.pbrs_sigma (0.5) and g the projected gravity:
+  phi_ori   = exp(-(g_x^2 + g_y^2) / sigma)
+  phi_h     = exp(-((h - h_target) * s_h)^2 / sigma), h = base z - ground z,
+              h_target = rewards.base_height_target (0.62 m), s_h = rewards.pbrs_base_height_scale (1/0.6565)
+  phi_joint = (exp(-q0^2/sigma) + exp(-q5^2/sigma) + exp(-(q1 - q6)^2/sigma) + exp(-(q2 + q7)^2/sigma)) / 4
+              with the MIT Humanoid's joint order (left then right: hip_yaw, hip_abad, hip_pitch, knee,
+              ankle): both hip yaws at 0, abad q_l - q_r and pitch q_l + q_r at 0, the index and sign
+              choice of the reference's `_reward_joint_regularization` (0 for robots with < 8 joints).
+The previous potentials are updated whenever a PBRS weight is non-zero.
 """
 
 from __future__ import annotations
@@ -32,6 +47,9 @@ REWARD_TERMS: tuple[str, ...] = (
     "torque_limits",
     "feet_contact_forces",
     "no_fly",
+    "ori_pb",
+    "base_height_pb",
+    "joint_reg_pb",
 )
 _IDX = {name: i for i, name in enumerate(REWARD_TERMS)}
 T_TRACK_LIN = wp.constant(_IDX["tracking_lin_vel"])
@@ -54,13 +72,19 @@ T_DOF_VEL_LIMITS = wp.constant(_IDX["dof_vel_limits"])
 T_TORQUE_LIMITS = wp.constant(_IDX["torque_limits"])
 T_FEET_FORCES = wp.constant(_IDX["feet_contact_forces"])
 T_NO_FLY = wp.constant(_IDX["no_fly"])
+T_ORI_PB = wp.constant(_IDX["ori_pb"])
+T_BASE_HEIGHT_PB = wp.constant(_IDX["base_height_pb"])
+T_JOINT_REG_PB = wp.constant(_IDX["joint_reg_pb"])
 NUM_TERMS = len(REWARD_TERMS)
 
 
 @wp.func
-def tracking_lin_vel(cmd_x: float, cmd_y: float, v: wp.vec3, sigma: float):
+def tracking_lin_vel(cmd_x: float, cmd_y: float, v: wp.vec3, sigma: float, normalized: int):
     ex = cmd_x - v[0]
     ey = cmd_y - v[1]
+    if normalized != 0:
+        ex = ex / (1.0 + wp.abs(cmd_x))
+        ey = ey / (1.0 + wp.abs(cmd_y))
     return wp.exp(-(ex * ex + ey * ey) / sigma)
 
 
@@ -89,6 +113,45 @@ def orientation(g: wp.vec3):
 def base_height(base_z: float, ground_z: float, target: float):
     d = base_z - ground_z - target
     return d * d
+
+
+@wp.func
+def phi_orientation(g: wp.vec3, sigma: float):
+    return wp.exp(-(g[0] * g[0] + g[1] * g[1]) / sigma)
+
+
+@wp.func
+def phi_base_height(base_z: float, ground_z: float, target: float, scale: float, sigma: float):
+    d = (base_z - ground_z - target) * scale
+    return wp.exp(-(d * d) / sigma)
+
+
+@wp.func
+def sqrdexp(x: float, sigma: float):
+    return wp.exp(-(x * x) / sigma)
+
+
+@wp.func
+def phi_joint_reg(joint_q: wp.array[float], q_index: wp.array[wp.int32], qb: int, sigma: float):
+    if q_index.shape[0] < 8:
+        return 0.0
+    q0 = joint_q[qb + q_index[0]]
+    q1 = joint_q[qb + q_index[1]]
+    q2 = joint_q[qb + q_index[2]]
+    q5 = joint_q[qb + q_index[5]]
+    q6 = joint_q[qb + q_index[6]]
+    q7 = joint_q[qb + q_index[7]]
+    s = sqrdexp(q0, sigma) + sqrdexp(q5, sigma) + sqrdexp(q1 - q6, sigma) + sqrdexp(q2 + q7, sigma)
+    return 0.25 * s
+
+
+@wp.func
+def potential_difference(phi: float, phi_prev: float, valid: int, done: float, dt: float):
+    # (phi(s') - phi(s)) / dt; 0 without a valid previous potential and on a done step
+    r = float(0.0)
+    if valid != 0 and done == 0.0:
+        r = (phi - phi_prev) / dt
+    return r
 
 
 @wp.func
@@ -133,24 +196,31 @@ def reward_kernel(
     n_feet: int,
     terminated: wp.array[wp.int32],  # contact termination (not time-out)
     invalid: wp.array[wp.int32],  # non-finite state: no reward, nothing accumulated
+    dones: wp.array[float],  # this step ends the episode (PBRS terms masked)
     feet_air_time: wp.array2d[float],
     last_contacts: wp.array2d[wp.int32],
     sigma: float,
+    lin_vel_normalized: int,
     height_target: float,
     max_contact_force: float,
     air_time_target: float,
+    pb_sigma: float,
+    pb_height_scale: float,
     dt: float,
     only_positive: int,
     # outputs
     reward: wp.array[float],
     term_values: wp.array2d[float],
     episode_sums: wp.array2d[float],
+    pb_prev: wp.array2d[float],  # (N, 3) previous potentials [ori, base height, joint reg]; updated
+    pb_valid: wp.array[wp.int32],
 ):
     e = wp.tid()
     if invalid[e] != 0:
         reward[e] = 0.0
         for t in range(NUM_TERMS):
             term_values[e, t] = 0.0
+        pb_valid[e] = 0
         return
 
     v = lin_vel_b[e]
@@ -188,7 +258,7 @@ def reward_kernel(
 
     vals = wp.vector(dtype=float, length=NUM_TERMS)
     if weights[T_TRACK_LIN] != 0.0:
-        vals[T_TRACK_LIN] = tracking_lin_vel(cx, cy, v, sigma)
+        vals[T_TRACK_LIN] = tracking_lin_vel(cx, cy, v, sigma, lin_vel_normalized)
     if weights[T_TRACK_ANG] != 0.0:
         vals[T_TRACK_ANG] = tracking_ang_vel(cyaw, w, sigma)
     if weights[T_LIN_VEL_Z] != 0.0:
@@ -229,6 +299,19 @@ def reward_kernel(
                 touching += 1
         if touching == 1:
             vals[T_NO_FLY] = 1.0
+    if weights[T_ORI_PB] != 0.0 or weights[T_BASE_HEIGHT_PB] != 0.0 or weights[T_JOINT_REG_PB] != 0.0:
+        valid = pb_valid[e]
+        done = dones[e]
+        phi = phi_orientation(proj_gravity[e], pb_sigma)
+        vals[T_ORI_PB] = potential_difference(phi, pb_prev[e, 0], valid, done, dt)
+        pb_prev[e, 0] = phi
+        phi = phi_base_height(base_pos[e][2], ground_z[e], height_target, pb_height_scale, pb_sigma)
+        vals[T_BASE_HEIGHT_PB] = potential_difference(phi, pb_prev[e, 1], valid, done, dt)
+        pb_prev[e, 1] = phi
+        phi = phi_joint_reg(joint_q, q_index, qb, pb_sigma)
+        vals[T_JOINT_REG_PB] = potential_difference(phi, pb_prev[e, 2], valid, done, dt)
+        pb_prev[e, 2] = phi
+        pb_valid[e] = 1
 
     # per-joint sums
     torq = float(0.0)

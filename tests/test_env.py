@@ -136,8 +136,30 @@ def _reward_inputs(env, rng):
     term = np.array([0, 1, 0, 0], np.int32)
     wp.to_torch(env.terminated)[:] = torch.from_numpy(term)
     s["terminated"] = term
+    wp.to_torch(env.dones)[:] = torch.from_numpy(term.astype(np.float32))  # env 1's step ends its episode
+    s["dones"] = term.astype(np.float32)
+    pb_prev = rng.uniform(0, 1, (n, 3)).astype(np.float32)
+    pb_valid = np.array([1, 1, 0, 1], np.int32)  # env 2: first step after a reset
+    wp.to_torch(env.pb_prev)[:] = torch.from_numpy(pb_prev)
+    wp.to_torch(env.pb_valid)[:] = torch.from_numpy(pb_valid)
+    s["pb_prev"], s["pb_valid"] = pb_prev, pb_valid
     wp.to_torch(env.invalid).zero_()
     return s
+
+
+def _reference_phis(env, s):
+    """PBRS potentials [orientation, base height, joint regularisation] of the state in s (NumPy)."""
+    cfg = env.cfg.rewards
+    sig = cfg.pbrs_sigma
+    q = s["q"]
+    ori = np.exp(-(s["g"][:, :2] ** 2).sum(1) / sig)
+    height = np.exp(-(((s["z"] - 0.0 - cfg.base_height_target) * cfg.pbrs_base_height_scale) ** 2) / sig)
+
+    def sq(x):
+        return np.exp(-(x**2) / sig)
+
+    joint = (sq(q[:, 0]) + sq(q[:, 5]) + sq(q[:, 1] - q[:, 6]) + sq(q[:, 2] + q[:, 7])) / 4
+    return np.stack([ori, height, joint], 1)
 
 
 def _reference_terms(env, s):
@@ -175,6 +197,10 @@ def _reference_terms(env, s):
         "feet_contact_forces": np.clip(np.linalg.norm(feet, axis=2) - cfg.max_contact_force, 0, None).sum(1),
         "no_fly": ((feet[..., 2] > 0.1).sum(1) == 1).astype(float),
     }
+    mask = (s["pb_valid"] != 0) & (s["dones"] == 0)
+    delta = (_reference_phis(env, s) - s["pb_prev"]) / dt * mask[:, None]
+    for i, name in enumerate(("ori_pb", "base_height_pb", "joint_reg_pb")):
+        ref[name] = delta[:, i]
     return {k: np.asarray(v, np.float64) for k, v in ref.items()}
 
 
@@ -198,6 +224,9 @@ def test_each_reward_term_matches_reference(env):
         # bookkeeping the kernel updates for the next step
         np.testing.assert_allclose(wp.to_torch(env.last_actions).numpy(), s["actions"])
         np.testing.assert_allclose(wp.to_torch(env.last_qd).numpy(), s["qd"], rtol=1e-6)
+        np.testing.assert_allclose(wp.to_torch(env.pb_prev).numpy(), _reference_phis(env, s), rtol=1e-5, atol=1e-6)
+        assert (wp.to_torch(env.pb_valid).numpy() == 1).all()
+        assert ref["ori_pb"][2] == 0.0 and ref["ori_pb"][1] == 0.0 and ref["ori_pb"][0] != 0.0  # the masks
     finally:
         weights.copy_(saved)
         env.cfg.rewards.only_positive_rewards = only_pos

@@ -18,7 +18,7 @@ TERRAIN = {"cassie": {"terrain.num_rows": 2, "terrain.num_cols": 2, "terrain.max
 
 @pytest.mark.parametrize("task, robot, obs, actions, dt, decimation", [
     ("cassie", CASSIE, 169, 12, 0.02, 4),
-    ("humanoid", MIT_HUMANOID, 42, 10, 0.01, 10),
+    ("humanoid", MIT_HUMANOID, 38, 10, 0.01, 10),  # PBRS layout
 ])
 def test_stands_two_seconds_with_zero_actions(task, robot, obs, actions, dt, decimation):
     env = tasks.make(task, num_envs=2, device="cpu", **STILL, **TERRAIN[task])
