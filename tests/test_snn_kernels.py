@@ -137,3 +137,14 @@ def test_tf32_split_synapse_has_fp32_accuracy():
     gs, gw, gb = torch.autograd.grad((out * g).sum(), [spikes, weight, bias])
     assert_grads_close(gs.double(), g.double() @ weight.double(), "dL/ds", rtol=1e-5)
     assert_grads_close(gw.double(), g.double().t() @ spikes.double(), "dL/dW", rtol=1e-5)
+
+
+@pytest.mark.parametrize("device", devices())
+def test_lif_inference_skips_voltages_and_gives_the_same_spikes(device):
+    torch.manual_seed(3)
+    x = torch.randn(5, 40, 16, device=device) * 0.6 + 0.3
+    with torch.no_grad():
+        fast = warp_snn.lif_multistep(x)
+    train = warp_snn.lif_multistep(x.clone().requires_grad_(True))
+    assert torch.equal(fast, train.detach())
+    assert train.grad_fn is not None and fast.grad_fn is None

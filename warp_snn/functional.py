@@ -68,9 +68,10 @@ class _LIFMultistep(torch.autograd.Function):
         timesteps = x.shape[0]
         x2 = x.view(timesteps, -1)
         spikes = torch.empty_like(x2)
-        voltage = torch.empty_like(x2)
+        store = bool(ctx.needs_input_grad[0])  # False in inference (no_grad) and for constant inputs
+        voltage = torch.empty_like(x2) if store else torch.empty(1, 1, device=x.device, dtype=x.dtype)
         inputs = [as_warp(x2), timesteps, params.current_decay, params.voltage_decay, params.threshold,
-                  as_warp(spikes), as_warp(voltage)]
+                  int(store), as_warp(spikes), as_warp(voltage)]
         launch(lk.lif_multistep_forward, x2.shape[1], inputs, x.device)
         ctx.save_for_backward(voltage)
         ctx.params = params

@@ -18,10 +18,15 @@ def lif_multistep_forward(
     current_decay: float,
     voltage_decay: float,
     threshold: float,
+    store_voltage: int,
     spikes: wp.array2d(dtype=float),
     voltage: wp.array2d(dtype=float),
 ):
-    """c = dc c + x_t; v = dv v (1 - o_{t-1}) + c; o = [v > V_th]. Arrays are (T, B * N)."""
+    """c = dc c + x_t; v = dv v (1 - o_{t-1}) + c; o = [v > V_th]. Arrays are (T, B * N).
+
+    The voltages are kept for the backward only when `store_voltage` is set (not in inference,
+    which saves a third of the kernel's memory traffic).
+    """
     m = wp.tid()
     c = float(0.0)
     v = float(0.0)
@@ -33,7 +38,8 @@ def lif_multistep_forward(
         if v > threshold:
             s = 1.0
         spikes[t, m] = s
-        voltage[t, m] = v
+        if store_voltage != 0:
+            voltage[t, m] = v
 
 
 @wp.kernel
