@@ -48,6 +48,7 @@ class PolicyCfg:
     encoding: str = "deterministic"
     decoder_tanh: bool = False
     backend: str = "warp"
+    graph_inference: bool = False  # rollout inference of the (single-stage) PopSAN replayed from a CUDA graph
 
 
 @dataclass

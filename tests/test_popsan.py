@@ -177,3 +177,27 @@ def test_rsl_rl_actor_model_samples_and_exports():
     assert actor.popsan.encoder_mean.grad is not None
     jit = torch.jit.script(actor.as_jit())
     torch.testing.assert_close(jit(obs["policy"]), mean.detach(), rtol=0, atol=1e-6)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_graph_inference_matches_eager_and_follows_parameter_updates():
+    model = randomised_popsan(9, 4, (32, 16), 5, "cuda:0")
+    obs = torch.randn(257, 9, device="cuda:0") * 2
+    with torch.no_grad():
+        eager = model(obs)
+        eager_spikes = [s.clone() for s in model._last_spikes]
+        model.graph_inference = True
+        graphed = model(obs)
+        assert torch.equal(graphed, eager)
+        for a, b in zip(model._last_spikes, eager_spikes):
+            assert torch.equal(a, b)
+        graphed_again = model(obs * 0.5)  # a replay with new inputs
+        model.graph_inference = False
+        assert torch.equal(graphed_again, model(obs * 0.5))
+        model.synapses[0].weight.mul_(1.5)  # in-place update, as an optimizer step does
+        model.graph_inference = True
+        updated = model(obs)
+        model.graph_inference = False
+        assert torch.equal(updated, model(obs))
+    out = model(obs.requires_grad_(True))  # with autograd on, the eager path runs
+    assert out.grad_fn is not None

@@ -4,6 +4,7 @@ Times forward (inference, no autograd) and forward+backward of a (512, 256, 128)
 obs 48 -> 12 actions, for batch 4096 and 32768 and T in {1, 3, 5}. CUDA events on the GPU
 (median of `reps` after `warmup`), perf_counter on the CPU. Options: batch=4096,32768
 timesteps=1,3,5 hidden=512,256,128 reps=30 warmup=5 device=cuda:0 graph=true.
+
 """
 
 from __future__ import annotations
@@ -59,21 +60,6 @@ def time_call(fn, device: torch.device, reps: int, warmup: int) -> float:
     return statistics.median(samples)
 
 
-def graphed_forward(model: nn.Module, obs: torch.Tensor):
-    """Capture `model(obs)` in a CUDA graph (static input buffer); returns a replay function."""
-    static_obs = obs.clone()
-    stream = torch.cuda.Stream()
-    stream.wait_stream(torch.cuda.current_stream())
-    with torch.cuda.stream(stream), torch.no_grad():
-        for _ in range(3):
-            model(static_obs)
-    torch.cuda.current_stream().wait_stream(stream)
-    graph = torch.cuda.CUDAGraph()
-    with torch.cuda.graph(graph), torch.no_grad():
-        model(static_obs)
-    return graph.replay
-
-
 def main(argv: list[str]) -> int:
     opts = _parse(argv)
     device = torch.device(opts["device"])
@@ -86,7 +72,7 @@ def main(argv: list[str]) -> int:
                                                          else "perf_counter"))
     print("# times in ms; 'warp' = fused kernels, synapse products chosen automatically (tf32_split='auto'),"
           " 'warp32' = plain fp32 cuBLAS, 'warptf32' = TF32-split tensor-core products (fp32 accuracy),"
-          " 'graph' = warp forward replayed from a CUDA graph")
+          " 'graph' = PopSAN(graph_inference=True): the inference forward replayed from a CUDA graph")
     cols = ["fwd warp", "fwd warp32", "fwd warptf32"] + (["fwd graph"] if use_graph else []) + [
             "fwd torch", "fwd mlp", "fb warp", "fb warp32", "fb warptf32", "fb torch", "fb mlp"]
     ratios = ["fwd torch/warp"] + (["fwd torch/graph"] if use_graph else []) + ["fwd warp/mlp",
@@ -121,12 +107,13 @@ def main(argv: list[str]) -> int:
             t["fwd mlp"] = time_call(forward(mlp), device, reps, warmup)
             t["fb mlp"] = time_call(forward_backward(mlp), device, reps, warmup)
             if use_graph:
-                snn.backend, snn.tf32_split = "warp", "auto"
+                snn.backend, snn.tf32_split, snn.graph_inference = "warp", "auto", True
                 try:
-                    t["fwd graph"] = time_call(graphed_forward(snn, obs), device, reps, warmup)
+                    t["fwd graph"] = time_call(forward(snn), device, reps, warmup)
                 except Exception as exc:  # report and go on: the eager numbers still stand
                     print(f"# CUDA graph capture failed: {type(exc).__name__}: {exc}", flush=True)
                     t["fwd graph"] = float("nan")
+                snn.graph_inference = False
             r = {"fwd torch/warp": t["fwd torch"] / t["fwd warp"], "fwd warp/mlp": t["fwd warp"] / t["fwd mlp"],
                  "fb torch/warp": t["fb torch"] / t["fb warp"], "fb warp/mlp": t["fb warp"] / t["fb mlp"]}
             if use_graph:

@@ -43,10 +43,13 @@ class PopSAN(PopulationActorBase):
         backend: str = "warp",
         check_inputs: bool = True,
         tf32_split: bool | str = "auto",
+        graph_inference: bool = False,
         seed: int = 0,
         device: torch.device | str | None = None,
     ):
         super().__init__()
+        self.graph_inference = graph_inference
+        self._graphs: dict = {}
         self.timesteps = timesteps
         self._setup_population(obs_dim, act_dim, hidden_dims, pop_dim, mean_range, std_init, encoding, lif,
                                encoder, decoder_tanh, backend, check_inputs, tf32_split, seed)
@@ -87,18 +90,59 @@ class PopSAN(PopulationActorBase):
         per_layer = spiking_mlp_reference(spikes, self.synapses, self.lif)
         return [spikes, *per_layer]
 
+    def _use_graph(self, obs: torch.Tensor) -> bool:
+        return (self.graph_inference and obs.is_cuda and self.backend == "warp" and not torch.is_grad_enabled()
+                and self.encoding == "deterministic" and not torch.cuda.is_current_stream_capturing())
+
+    def _graphed_forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Inference replayed from a CUDA graph captured once per batch size (the rollout's static loop).
+
+        Parameters are read in place at every replay, so optimizer steps need no re-capture; moving the
+        module (`.to`, `.cuda`) drops the graphs. Deterministic encoding only (a captured Bernoulli seed
+        would repeat).
+        """
+        key = (obs.shape[0], obs.device, self.timesteps)
+        entry = self._graphs.get(key)
+        if entry is None:
+            static_in = obs.clone()
+            side = torch.cuda.Stream(device=obs.device)
+            side.wait_stream(torch.cuda.current_stream(obs.device))
+            with torch.cuda.stream(side):
+                for _ in range(2):  # loads the kernels and records the launch commands before capture
+                    self._eager_forward(static_in)
+            torch.cuda.current_stream(obs.device).wait_stream(side)
+            graph = torch.cuda.CUDAGraph()
+            with torch.cuda.graph(graph):
+                static_out, static_layers = self._eager_forward(static_in)
+            entry = self._graphs[key] = (graph, static_in, static_out, static_layers)
+        graph, static_in, static_out, static_layers = entry
+        static_in.copy_(obs)
+        graph.replay()
+        self._record(static_layers)
+        return static_out.clone()
+
+    def _apply(self, fn, *args, **kwargs):
+        self._graphs = {}  # captured graphs hold the old parameter addresses
+        return super()._apply(fn, *args, **kwargs)
+
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         obs = self._validate(obs)
+        if self._use_graph(obs):
+            return self._graphed_forward(obs)
+        action, layers = self._eager_forward(obs)
+        self._record(layers)
+        return action
+
+    def _eager_forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, list]:
         if self.backend == "warp":
             layers = self._forward_warp(obs)
             rates = layers[-1].mean(dim=0)
         else:
             layers = self._forward_torch(obs)
             rates = sum(layers[-1]) / self.timesteps
-        self._record(layers)
         rates = rates.view(obs.shape[0], self.act_dim, self.pop_dim)
         action = (rates * self.decoder_weight).sum(dim=-1) + self.decoder_bias
-        return torch.tanh(action) if self.decoder_tanh else action
+        return (torch.tanh(action) if self.decoder_tanh else action), layers
 
     # ----------------------------------------------------------------------------------------
     def _record(self, layers) -> None:
