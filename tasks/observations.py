@@ -72,6 +72,50 @@ def noise_vector(cfg: LocomotionCfg, num_actions: int, num_heights: int, num_fee
     return np.concatenate(parts)
 
 
+@wp.func
+def foot_contact(contact_force: wp.array[wp.vec3], row: int) -> float:
+    """1 when the foot's vertical contact force exceeds 1 N."""
+    c = float(0.0)
+    if contact_force[row][2] > 1.0:
+        c = 1.0
+    return c
+
+
+@wp.func
+def finish_rows(
+    e: int,
+    n_pol: int,
+    rng: wp.uint32,
+    noise_vec: wp.array[float],
+    clip: float,
+    privileged: int,
+    friction: wp.array[float],
+    added_mass: wp.array[float],
+    contact_force: wp.array[wp.vec3],
+    contact_rows: int,
+    feet_row0: int,
+    n_feet: int,
+    policy: wp.array2d[float],
+    critic: wp.array2d[float],
+):
+    """Shared by both layouts: the first n_pol critic entries (noise-free) become the noisy, clipped policy
+    row and are clipped in place; the privileged terms (friction, added mass, foot contacts) follow."""
+    state = rng
+    for i in range(n_pol):
+        x = critic[e, i]
+        amp = noise_vec[i]
+        y = x
+        if amp != 0.0:
+            y = x + (2.0 * wp.randf(state) - 1.0) * amp
+        policy[e, i] = wp.clamp(y, -clip, clip)
+        critic[e, i] = wp.clamp(x, -clip, clip)
+    if privileged != 0:
+        critic[e, n_pol] = friction[e]
+        critic[e, n_pol + 1] = added_mass[e]
+        for f in range(n_feet):
+            critic[e, n_pol + 2 + f] = foot_contact(contact_force, e * contact_rows + feet_row0 + f)
+
+
 @wp.kernel
 def observation_kernel(
     lin_vel_b: wp.array[wp.vec3],
@@ -136,22 +180,8 @@ def observation_kernel(
         critic[e, k + h] = wp.clamp(bz - height_offset - heights[e, h], -1.0, 1.0) * scale_height
     n_pol = k + num_heights
     # noisy, clipped policy copy; clip the critic too
-    for i in range(n_pol):
-        x = critic[e, i]
-        amp = noise_vec[i]
-        y = x
-        if amp != 0.0:
-            y = x + (2.0 * wp.randf(rng) - 1.0) * amp
-        policy[e, i] = wp.clamp(y, -clip, clip)
-        critic[e, i] = wp.clamp(x, -clip, clip)
-    if privileged != 0:
-        critic[e, n_pol] = friction[e]
-        critic[e, n_pol + 1] = added_mass[e]
-        for f in range(n_feet):
-            c = float(0.0)
-            if contact_force[e * contact_rows + feet_row0 + f][2] > 1.0:
-                c = 1.0
-            critic[e, n_pol + 2 + f] = c
+    finish_rows(e, n_pol, rng, noise_vec, clip, privileged, friction, added_mass, contact_force, contact_rows,
+                feet_row0, n_feet, policy, critic)
 
 
 @wp.kernel
@@ -212,24 +242,7 @@ def pbrs_observation_kernel(
         critic[e, 16 + na + j] = joint_qd[qdb + qd_index[j]]
     k = 16 + 2 * na
     for f in range(n_feet):
-        c = float(0.0)
-        if contact_force[e * contact_rows + feet_row0 + f][2] > 1.0:
-            c = 1.0
-        critic[e, k + f] = c
+        critic[e, k + f] = foot_contact(contact_force, e * contact_rows + feet_row0 + f)
     n_pol = k + n_feet
-    for i in range(n_pol):
-        x = critic[e, i]
-        amp = noise_vec[i]
-        y = x
-        if amp != 0.0:
-            y = x + (2.0 * wp.randf(rng) - 1.0) * amp
-        policy[e, i] = wp.clamp(y, -clip, clip)
-        critic[e, i] = wp.clamp(x, -clip, clip)
-    if privileged != 0:
-        critic[e, n_pol] = friction[e]
-        critic[e, n_pol + 1] = added_mass[e]
-        for f in range(n_feet):
-            c = float(0.0)
-            if contact_force[e * contact_rows + feet_row0 + f][2] > 1.0:
-                c = 1.0
-            critic[e, n_pol + 2 + f] = c
+    finish_rows(e, n_pol, rng, noise_vec, clip, privileged, friction, added_mass, contact_force, contact_rows,
+                feet_row0, n_feet, policy, critic)
