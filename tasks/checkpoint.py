@@ -63,21 +63,21 @@ def list_checkpoints(run_dir: str) -> list[tuple[int, str]]:
     return sorted(found)
 
 
-def resolve_resume(target: str) -> str:
-    """The checkpoint to resume from: `target` itself if a file, else the newest in the run directory.
+def load_resume(target: str, map_location: str | torch.device | None = "cpu") -> tuple[str, dict]:
+    """(path, payload) of the checkpoint to resume from: `target` itself if a file, else the newest in
+    the run directory.
 
     The newest checkpoint must load; if it does not, the error names the previous one, which stays
     untouched, so the user can resume from it explicitly.
     """
     if os.path.isfile(target):
-        return target
+        return target, load(target, map_location)
     found = list_checkpoints(target)
     if not found:
         raise CheckpointError(f"run directory {target!r} holds no model_<iteration>.pt checkpoint")
     newest = found[-1][1]
     try:
-        load(newest)
+        return newest, load(newest, map_location)
     except CheckpointError as exc:
         hint = f"; the previous checkpoint is {found[-2][1]!r}: pass resume=<that file>" if len(found) > 1 else ""
         raise CheckpointError(f"{exc}{hint}") from exc
-    return newest

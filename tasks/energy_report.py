@@ -58,7 +58,7 @@ def inference_seconds(actor, obs, reps: int = 50) -> float:
 def measure(path: str, num_envs: int, steps: int, device: str) -> dict:
     from .env import LocomotionEnv  # noqa: PLC0415
 
-    payload = checkpoint.load(checkpoint.resolve_resume(path), map_location=device)
+    _, payload = checkpoint.load_resume(path, map_location=device)
     train, task = resume_configs(payload["config"], [])
     train.device = device
     env = LocomotionEnv(deterministic_task_cfg(task, num_envs, [0.5, 0.0, 0.0]), device=device)

@@ -35,7 +35,7 @@ def main(argv: list[str]) -> int:
             raise ConfigError("checkpoint=<path> is required")
         if cfg.device == "auto":
             cfg.device = default_device()
-        payload = checkpoint.load(checkpoint.resolve_resume(cfg.checkpoint), map_location=cfg.device)
+        _, payload = checkpoint.load_resume(cfg.checkpoint, map_location=cfg.device)
         train, task = resume_configs(payload["config"], [])
         train.device = cfg.device
     except (ConfigError, checkpoint.CheckpointError, ValueError) as exc:

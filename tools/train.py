@@ -28,8 +28,7 @@ def main(argv: list[str]) -> int:
         train, task = parse_train_args(argv)
         payload = None
         if train.resume:
-            path = checkpoint.resolve_resume(train.resume)
-            payload = checkpoint.load(path, map_location=train.device)
+            path, payload = checkpoint.load_resume(train.resume, map_location=train.device)
             train, task = resume_configs(payload["config"], argv)
             log_dir = os.path.dirname(os.path.abspath(path))
             print(f"resuming {path} at iteration {payload['iter']} of {train.max_iterations}")
