@@ -201,3 +201,52 @@ def test_graph_inference_matches_eager_and_follows_parameter_updates():
         assert torch.equal(updated, model(obs))
     out = model(obs.requires_grad_(True))  # with autograd on, the eager path runs
     assert out.grad_fn is not None
+
+
+def _per_layer_ops_forward(model, obs, seed):
+    """The network through warp_snn.functional's per-layer ops (the composition `popsan_network` fuses)."""
+    from warp_snn.synapse import spike_linear
+
+    t_steps, batch = model.timesteps, obs.shape[0]
+    x, _ = warp_snn.pop_encode(obs, model.encoder_mean, model.encoder_std, t_steps,
+                               model.encoder_params.threshold, seed)
+    for synapse in model.synapses:
+        current = spike_linear(x.reshape(t_steps * batch, -1), synapse.weight, synapse.bias, False)
+        x = warp_snn.lif_multistep(current.view(t_steps, batch, -1), model.lif)
+    rates = x.mean(dim=0).view(batch, model.act_dim, model.pop_dim)
+    action = (rates * model.decoder_weight).sum(dim=-1) + model.decoder_bias
+    return torch.tanh(action) if model.decoder_tanh else action
+
+
+@pytest.mark.parametrize("device", devices())
+@pytest.mark.parametrize("encoding,tanh", [("bernoulli", False), ("deterministic", True)])
+def test_network_function_matches_per_layer_ops(device, encoding, tanh):
+    """Bernoulli encoding (carry 0 in the encoder backward) and the tanh decoder through the fused
+    network, against the separately tested per-layer ops with the same encoder seed."""
+    model = randomised_popsan(6, 3, (24, 16), 4, device, seed=3, encoding=encoding, decoder_tanh=tanh)
+    model.tf32_split = False
+    obs = (torch.randn(33, 6, device=device) * 2).requires_grad_(True)
+    weights = torch.linspace(-1, 1, 3, device=device)
+    action = model(obs)
+    seed = model._calls and ((model.seed * 1_000_003 + model._calls) & 0x7FFFFFFF)
+    grads = torch.autograd.grad((action * weights).sum(), [obs, *model.parameters()])
+    reference = _per_layer_ops_forward(model, obs, seed if encoding == "bernoulli" else None)
+    grads_ref = torch.autograd.grad((reference * weights).sum(), [obs, *model.parameters()])
+    torch.testing.assert_close(action, reference, rtol=0, atol=1e-5)
+    for name, g, g_ref in zip(["obs", *(n for n, _ in model.named_parameters())], grads, grads_ref):
+        assert_grads_close(g, g_ref, name)
+
+
+def test_stacked_split_is_exact_and_follows_in_place_updates():
+    from warp_snn.synapse import StackedSplit
+
+    weight = torch.randn(7, 5)
+    cache = StackedSplit()
+    stacked = cache(weight)
+    hi, lo = stacked[:7], stacked[7:]
+    assert torch.equal(hi + lo, weight)
+    assert not (hi.view(torch.int32) & 0x1FFF).any()  # TF32 keeps 10 mantissa bits
+    assert cache(weight) is stacked  # unchanged weight: cached
+    with torch.no_grad():
+        weight.mul_(3.0)  # an optimizer step is in place: the version changes
+    assert torch.equal(cache(weight)[:7] + cache(weight)[7:], weight)

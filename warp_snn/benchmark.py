@@ -3,7 +3,9 @@
 Times forward (inference, no autograd) and forward+backward of a (512, 256, 128) network,
 obs 48 -> 12 actions, for batch 4096 and 32768 and T in {1, 3, 5}. CUDA events on the GPU
 (median of `reps` after `warmup`), perf_counter on the CPU. Options: batch=4096,32768
-timesteps=1,3,5 hidden=512,256,128 reps=30 warmup=5 device=cuda:0 graph=true.
+timesteps=1,3,5 hidden=512,256,128 reps=30 warmup=5 device=cuda:0 graph=true trace=false
+(`trace=true` also prints torch.profiler's table of the warp backend's forward and forward+backward
+at the first batch size and the last T: where the host and the GPU spend their time).
 
 """
 
@@ -20,7 +22,8 @@ from .popsan import PopSAN
 
 def _parse(argv: list[str]) -> dict:
     opts = {"batch": "4096,32768", "timesteps": "1,3,5", "hidden": "512,256,128", "reps": "30",
-            "warmup": "5", "device": "cuda:0" if torch.cuda.is_available() else "cpu", "graph": "true"}
+            "warmup": "5", "device": "cuda:0" if torch.cuda.is_available() else "cpu", "graph": "true",
+            "trace": "false"}
     for arg in argv:
         key, sep, value = arg.partition("=")
         if not sep or key not in opts:
@@ -60,6 +63,23 @@ def time_call(fn, device: torch.device, reps: int, warmup: int) -> float:
     return statistics.median(samples)
 
 
+def print_trace(label: str, fn, device: torch.device, reps: int = 10) -> None:
+    """torch.profiler's per-op table of `reps` calls of `fn` (after 3 warm-up calls)."""
+    from torch.profiler import ProfilerActivity, profile  # noqa: PLC0415
+
+    for _ in range(3):
+        fn()
+    activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if device.type == "cuda" else [])
+    with profile(activities=activities) as prof:
+        for _ in range(reps):
+            fn()
+        if device.type == "cuda":
+            torch.cuda.synchronize(device)
+    sort = "self_cuda_time_total" if device.type == "cuda" else "self_cpu_time_total"
+    print(f"# trace: {label}, {reps} calls")
+    print(prof.key_averages().table(sort_by=sort, row_limit=25, max_name_column_width=60), flush=True)
+
+
 def main(argv: list[str]) -> int:
     opts = _parse(argv)
     device = torch.device(opts["device"])
@@ -79,6 +99,23 @@ def main(argv: list[str]) -> int:
               "fb torch/warp", "fb warp/mlp"]
     print(f"{'batch':>6} {'T':>2} " + " ".join(f"{c:>10}" for c in cols) + " | " + " ".join(f"{r:>15}" for r in ratios))
     torch.manual_seed(0)
+    if opts["trace"].lower() in ("1", "true", "yes"):
+        batch = int(opts["batch"].split(",")[0])
+        timesteps = int(opts["timesteps"].split(",")[-1])
+        snn = PopSAN(48, 12, hidden_dims=hidden, timesteps=timesteps, check_inputs=False, device=device)
+        obs = torch.randn(batch, 48, device=device)
+        weights = torch.randn(batch, 12, device=device)
+
+        def fwd():
+            with torch.no_grad():
+                snn(obs)
+
+        def fwd_bwd():
+            snn.zero_grad(set_to_none=True)
+            (snn(obs) * weights).sum().backward()
+
+        print_trace(f"warp forward, batch {batch}, T={timesteps}", fwd, device)
+        print_trace(f"warp forward+backward, batch {batch}, T={timesteps}", fwd_bwd, device)
     for batch in (int(b) for b in opts["batch"].split(",")):
         for timesteps in (int(t) for t in opts["timesteps"].split(",")):
             snn = PopSAN(48, 12, hidden_dims=hidden, timesteps=timesteps, check_inputs=False, device=device)

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import warp as wp
 
+from .network_kernels import lif_reverse_scan
+
 
 @wp.kernel
 def lif_multistep_forward(
@@ -55,21 +57,9 @@ def lif_multistep_backward(
 ):
     """Reverse scan; the reset factor (1 - o_{t-1}) is differentiated through the surrogate too."""
     m = wp.tid()
-    g_v_next = float(0.0)
-    g_c_next = float(0.0)
+    g = wp.vec2(0.0, 0.0)
     for i in range(timesteps):
         t = timesteps - 1 - i
-        v = voltage[t, m]
-        s = float(0.0)
-        if v > threshold:
-            s = 1.0
-        # o_t feeds v_{t+1} through the reset factor: dv_{t+1}/do_t = -dv * v_t
-        g_o = grad_spikes[t, m] - g_v_next * voltage_decay * v
-        h = float(0.0)
-        if wp.abs(v - threshold) < half_width:
-            h = 1.0
-        g_v = g_o * h + g_v_next * voltage_decay * (1.0 - s)
-        g_c = g_v + g_c_next * current_decay
-        grad_input[t, m] = g_c
-        g_v_next = g_v
-        g_c_next = g_c
+        g = lif_reverse_scan(grad_spikes[t, m], voltage[t, m], threshold, half_width, voltage_decay,
+                             current_decay, g[0], g[1])
+        grad_input[t, m] = g[1]

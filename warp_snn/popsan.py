@@ -12,11 +12,11 @@ from collections.abc import Sequence
 
 import torch
 
-from . import functional as F
 from .params import EncoderParams, LIFParams
 from .population import BACKENDS, ENCODINGS, PopulationActorBase  # noqa: F401 - re-exported
+from .network import NetworkSpec, popsan_network
 from .reference import pop_encode_reference, spiking_mlp_reference
-from .synapse import spike_linear
+from .synapse import StackedSplit, use_tf32_split
 
 class PopSAN(PopulationActorBase):
     """Spiking actor: observation (B, obs_dim) -> action mean (B, act_dim).
@@ -50,6 +50,7 @@ class PopSAN(PopulationActorBase):
         super().__init__()
         self.graph_inference = graph_inference
         self._graphs: dict = {}
+        self._splits: list[StackedSplit] = []
         self.timesteps = timesteps
         self._setup_population(obs_dim, act_dim, hidden_dims, pop_dim, mean_range, std_init, encoding, lif,
                                encoder, decoder_tanh, backend, check_inputs, tf32_split, seed)
@@ -72,16 +73,18 @@ class PopSAN(PopulationActorBase):
         self._timesteps = value
 
     # ----------------------------------------------------------------------------------------
-    def _forward_warp(self, obs: torch.Tensor) -> list[torch.Tensor]:
+    def _forward_warp(self, obs: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """Action and layer spikes from the whole-network Function (`warp_snn.network`)."""
         seed = self._bernoulli_seed() if self.encoding == "bernoulli" else None
-        spikes, _ = F.pop_encode(obs, self.encoder_mean, self.encoder_std, self.timesteps,
-                                 self.encoder_params.threshold, seed)
-        layers = [spikes]
-        rows = self.timesteps * obs.shape[0]
-        for synapse in self.synapses:
-            x = spike_linear(layers[-1].view(rows, -1), synapse.weight, synapse.bias, self.tf32_split)
-            layers.append(F.lif_multistep(x.view(self.timesteps, obs.shape[0], -1), self.lif))
-        return layers
+        # the split weights are cached between updates, so the split costs no launches here: use it at any size
+        split = use_tf32_split(self.timesteps * obs.shape[0], obs.device, self.tf32_split, min_rows=0)
+        spec = NetworkSpec(self.timesteps, self.encoder_params.threshold, seed, self.lif, self.decoder_tanh, split)
+        if len(self._splits) != len(self.synapses):
+            self._splits = [StackedSplit() for _ in self.synapses]
+        stacked = [cache(s.weight) for cache, s in zip(self._splits, self.synapses)] if split else None
+        params = [t for s in self.synapses for t in (s.weight, s.bias)]
+        return popsan_network(obs, self.encoder_mean, self.encoder_std, self.decoder_weight, self.decoder_bias,
+                              spec, stacked, params)
 
     def _forward_torch(self, obs: torch.Tensor) -> list:
         generator = self._torch_generator() if self.encoding == "bernoulli" else None
@@ -135,11 +138,9 @@ class PopSAN(PopulationActorBase):
 
     def _eager_forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, list]:
         if self.backend == "warp":
-            layers = self._forward_warp(obs)
-            rates = layers[-1].mean(dim=0)
-        else:
-            layers = self._forward_torch(obs)
-            rates = sum(layers[-1]) / self.timesteps
+            return self._forward_warp(obs)
+        layers = self._forward_torch(obs)
+        rates = sum(layers[-1]) / self.timesteps
         rates = rates.view(obs.shape[0], self.act_dim, self.pop_dim)
         action = (rates * self.decoder_weight).sum(dim=-1) + self.decoder_bias
         return (torch.tanh(action) if self.decoder_tanh else action), layers

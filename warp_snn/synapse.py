@@ -30,6 +30,27 @@ class _TF32Scope:
         torch.backends.cuda.matmul.allow_tf32 = self.previous
 
 
+def spike_linear_grads(grad_out: torch.Tensor, spikes: torch.Tensor, weight: torch.Tensor,
+                       split: tuple[torch.Tensor, torch.Tensor] | None, need_spikes: bool):
+    """dL/dW (N, K) and, if `need_spikes`, dL/ds (M, K) of out = s W^T, from dL/dout (M, N).
+
+    `split` = (W_hi, W_lo) runs the TF32-split products (3 for dL/ds, 2 for dL/dW); None plain fp32.
+    """
+    if split is None:
+        grad_weight = grad_out.t() @ spikes
+        return grad_weight, (grad_out @ weight if need_spikes else None)
+    w_hi, w_lo = split
+    g_hi, g_lo = split_tf32(grad_out)
+    with _TF32Scope():
+        grad_weight = g_hi.t() @ spikes
+        grad_weight.addmm_(g_lo.t(), spikes)
+        grad_spikes = None
+        if need_spikes:
+            grad_spikes = g_hi @ w_hi
+            grad_spikes.addmm_(g_hi, w_lo).addmm_(g_lo, w_hi)
+    return grad_weight, grad_spikes
+
+
 class _SpikeLinearTF32(torch.autograd.Function):
     @staticmethod
     def forward(ctx, spikes, weight, bias):
@@ -37,24 +58,43 @@ class _SpikeLinearTF32(torch.autograd.Function):
         with _TF32Scope():
             out = torch.addmm(bias, spikes, w_hi.t())
             out.addmm_(spikes, w_lo.t())
-        ctx.save_for_backward(spikes, w_hi, w_lo)
+        ctx.save_for_backward(spikes, weight, w_hi, w_lo)
         return out
 
     @staticmethod
     def backward(ctx, grad_out):
-        spikes, w_hi, w_lo = ctx.saved_tensors
-        g_hi, g_lo = split_tf32(grad_out)
-        grad_spikes = grad_weight = grad_bias = None
-        with _TF32Scope():
-            if ctx.needs_input_grad[0]:
-                grad_spikes = g_hi @ w_hi
-                grad_spikes.addmm_(g_hi, w_lo).addmm_(g_lo, w_hi)
-            if ctx.needs_input_grad[1]:
-                grad_weight = g_hi.t() @ spikes
-                grad_weight.addmm_(g_lo.t(), spikes)
-        if ctx.needs_input_grad[2]:
-            grad_bias = grad_out.sum(dim=0)
-        return grad_spikes, grad_weight, grad_bias
+        spikes, weight, w_hi, w_lo = ctx.saved_tensors
+        grad_weight, grad_spikes = spike_linear_grads(grad_out, spikes, weight, (w_hi, w_lo),
+                                                      ctx.needs_input_grad[0])
+        grad_bias = grad_out.sum(dim=0) if ctx.needs_input_grad[2] else None
+        return grad_spikes, (grad_weight if ctx.needs_input_grad[1] else None), grad_bias
+
+
+class StackedSplit:
+    """[W_hi; W_lo] (2N, K) of a weight, recomputed only when the weight changes (its version).
+
+    One product s [W_hi; W_lo]^T gives both halves' currents side by side (M, 2N); rollouts call the
+    actor many times between optimizer steps, so the split is paid once per update. Inside CUDA-graph
+    capture the split is recomputed every call: a replay must read the current weights.
+    """
+
+    def __init__(self):
+        self._key = None
+        self._stacked: torch.Tensor | None = None
+
+    def __call__(self, weight: torch.Tensor) -> torch.Tensor:
+        capturing = weight.is_cuda and torch.cuda.is_current_stream_capturing()
+        key = (weight.data_ptr(), weight._version, tuple(weight.shape))
+        if capturing or self._stacked is None or key != self._key:
+            w = weight.detach().contiguous()
+            stacked = torch.empty((2 * w.shape[0], w.shape[1]), device=w.device, dtype=w.dtype)
+            n = w.shape[0]
+            torch.bitwise_and(w.view(torch.int32), _MASK, out=stacked[:n].view(torch.int32))
+            torch.sub(w, stacked[:n], out=stacked[n:])
+            if capturing:
+                return stacked
+            self._key, self._stacked = key, stacked
+        return self._stacked
 
 
 # Below this many rows an eager forward is bound by launch overhead, not by the GEMM, and the split's
@@ -62,11 +102,14 @@ class _SpikeLinearTF32(torch.autograd.Function):
 AUTO_SPLIT_MIN_ROWS = 65536
 
 
-def use_tf32_split(spikes: torch.Tensor, tf32_split: bool | str) -> bool:
-    if not spikes.is_cuda or tf32_split is False:
+def use_tf32_split(rows: int, device: torch.device, tf32_split: bool | str,
+                   min_rows: int = AUTO_SPLIT_MIN_ROWS) -> bool:
+    """Whether products of `rows` spike rows on `device` take the TF32 split ("auto": from `min_rows`
+    rows on, and always inside CUDA-graph capture)."""
+    if device.type != "cuda" or tf32_split is False:
         return False
     if tf32_split == "auto":
-        return spikes.shape[0] >= AUTO_SPLIT_MIN_ROWS or torch.cuda.is_current_stream_capturing()
+        return rows >= min_rows or torch.cuda.is_current_stream_capturing()
     return bool(tf32_split)
 
 
@@ -77,6 +120,6 @@ def spike_linear(spikes: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor,
     "auto" splits for large row counts and inside CUDA-graph capture, where the GPU, not the launch
     rate, bounds the time.
     """
-    if use_tf32_split(spikes, tf32_split):
+    if use_tf32_split(spikes.shape[0], spikes.device, tf32_split):
         return _SpikeLinearTF32.apply(spikes, weight, bias)
     return torch.addmm(bias, spikes, weight.t())

@@ -1,0 +1,159 @@
+"""The whole PopSAN forward and backward as one autograd Function (the `backend="warp"` fast path).
+
+At 4096 envs the network's time is mostly launch and autograd overhead, not arithmetic, so the
+network runs as few launches as the math allows and a single autograd node:
+  forward  - encoder kernel; per layer one matrix product of all T x B rows (both TF32 halves in one
+             product when split) and one LIF kernel that adds the halves and the bias; the output
+             population's kernel also decodes the rates into the action;
+  backward - the output kernel's reverse scan starts from dL/d(action); per layer the weight and
+             input gradients (`spike_linear_grads`), a bias sum and the previous layer's reverse
+             scan; the encoder's reverse scan last.
+It computes what `warp_snn.functional`'s per-layer ops compute (and what the torch reference loop
+computes); tests compare all three.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from . import encoder_kernels as ek
+from . import network_kernels as nk
+from .params import LIFParams
+from .synapse import _TF32Scope, spike_linear_grads
+from .warp_interop import as_warp, launch
+
+
+@dataclass(frozen=True)
+class NetworkSpec:
+    """What a call needs besides the tensors."""
+
+    timesteps: int
+    encoder_threshold: float
+    bernoulli_seed: int | None
+    lif: LIFParams
+    decoder_tanh: bool
+    split: bool  # TF32-split products (CUDA only)
+
+
+def _empty(shape, like: torch.Tensor) -> torch.Tensor:
+    return torch.empty(shape, device=like.device, dtype=like.dtype)
+
+
+class _PopSANNetwork(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, obs, mean, std, decoder_weight, decoder_bias, spec: NetworkSpec, stacked, *layer_params):
+        """`layer_params` = W_1, b_1, ..., W_L, b_L; `stacked[l]` = [W_hi; W_lo] of layer l when split."""
+        t_steps, p = spec.timesteps, spec.lif
+        batch, obs_dim = obs.shape
+        pop = mean.shape[1]
+        act_dim = decoder_weight.shape[0]
+        store = any(ctx.needs_input_grad)
+        stimulation = _empty((batch, obs_dim * pop), obs)
+        spikes = _empty((t_steps, batch, obs_dim * pop), obs)
+        bernoulli = spec.bernoulli_seed is not None
+        launch(ek.pop_encode_forward, (batch, obs_dim, pop),
+               [as_warp(obs), as_warp(mean), as_warp(std), t_steps, spec.encoder_threshold, int(bernoulli),
+                int(spec.bernoulli_seed) if bernoulli else 0, as_warp(stimulation), as_warp(spikes)], obs.device)
+        rows = t_steps * batch
+        layers = [spikes.view(rows, -1)]
+        voltages = []
+        n_layers = len(layer_params) // 2
+        none = _empty((1, 1), obs)
+        rates = action = None
+        for index in range(n_layers):
+            weight, bias = layer_params[2 * index], layer_params[2 * index + 1]
+            width = weight.shape[0]
+            if spec.split:
+                with _TF32Scope():
+                    currents = layers[-1] @ stacked[index].t()
+            else:
+                currents = layers[-1] @ weight.t()
+            out = _empty((rows, width), obs)
+            voltage = _empty((rows, width), obs) if store else none
+            common = [as_warp(currents), as_warp(bias), 2 if spec.split else 1, t_steps, p.current_decay,
+                      p.voltage_decay, p.threshold, int(store)]
+            if index < n_layers - 1:
+                launch(nk.lif_layer_forward, (batch, width), common + [as_warp(out), as_warp(voltage)], obs.device)
+            else:
+                rates = _empty((batch, width), obs)
+                action = _empty((batch, act_dim), obs)
+                launch(nk.lif_output_decode_forward, (batch, act_dim),
+                       common + [as_warp(decoder_weight), as_warp(decoder_bias), int(spec.decoder_tanh),
+                                 as_warp(out), as_warp(voltage), as_warp(rates), as_warp(action)], obs.device)
+            layers.append(out)
+            voltages.append(voltage)
+        ctx.spec = spec
+        ctx.n_layers = n_layers
+        ctx.save_for_backward(obs, mean, std, stimulation, decoder_weight, rates, action, *layers, *voltages,
+                              *layer_params, *(stacked if spec.split else ()))
+        outputs = [l.view(t_steps, batch, -1) for l in layers]
+        ctx.mark_non_differentiable(*outputs)
+        return (action, *outputs)
+
+    @staticmethod
+    def backward(ctx, grad_action, *_grad_spikes):
+        spec, n = ctx.spec, ctx.n_layers
+        p, t_steps = spec.lif, spec.timesteps
+        saved = ctx.saved_tensors
+        obs, mean, std, stimulation, decoder_weight, rates, action = saved[:7]
+        layers = saved[7:8 + n]
+        voltages = saved[8 + n:8 + 2 * n]
+        params = saved[8 + 2 * n:8 + 4 * n]
+        stacked = saved[8 + 4 * n:]
+        needs = ctx.needs_input_grad
+        batch, obs_dim = obs.shape
+        pop = mean.shape[1]
+        act_dim = decoder_weight.shape[0]
+        grad_action = grad_action.contiguous()
+
+        g_a = grad_action * (1.0 - action * action) if spec.decoder_tanh else grad_action
+        grad_dec_w = torch.einsum("ba,bap->ap", g_a, rates.view(batch, act_dim, -1)) if needs[3] else None
+        grad_dec_b = g_a.sum(dim=0) if needs[4] else None
+
+        width = params[2 * (n - 1)].shape[0]
+        grad_currents = _empty((t_steps * batch, width), obs)
+        launch(nk.lif_output_decode_backward, (batch, width),
+               [as_warp(grad_action), as_warp(action), int(spec.decoder_tanh), as_warp(decoder_weight),
+                as_warp(voltages[-1]), t_steps, p.current_decay, p.voltage_decay, p.threshold,
+                p.surrogate_half_width, as_warp(grad_currents)], obs.device)
+        need_encoder = any(needs[:3])
+        grads_params: list[torch.Tensor | None] = [None] * (2 * n)
+        for index in reversed(range(n)):
+            weight = params[2 * index]
+            split = None
+            if spec.split:
+                rows = weight.shape[0]
+                split = (stacked[index][:rows], stacked[index][rows:])
+            need_input = index > 0 or need_encoder
+            grad_w, grad_in = spike_linear_grads(grad_currents, layers[index], weight, split, need_input)
+            grads_params[2 * index] = grad_w if needs[7 + 2 * index] else None
+            grads_params[2 * index + 1] = grad_currents.sum(dim=0) if needs[8 + 2 * index] else None
+            if index == 0 or not need_input:
+                break
+            grad_currents = _empty(grad_in.shape, obs)
+            launch(nk.lif_layer_backward, (batch, grad_in.shape[1]),
+                   [as_warp(grad_in), as_warp(voltages[index - 1]), t_steps, p.current_decay, p.voltage_decay,
+                    p.threshold, p.surrogate_half_width, as_warp(grad_currents)], obs.device)
+
+        grad_obs = grad_mean = grad_std = None
+        if need_encoder:
+            grad_mean_terms = _empty((batch, obs_dim, pop), obs)
+            grad_std_terms = torch.empty_like(grad_mean_terms)
+            carry = 0.0 if spec.bernoulli_seed is not None else 1.0 - spec.encoder_threshold
+            launch(ek.pop_encode_backward, (batch, obs_dim, pop),
+                   [as_warp(obs), as_warp(mean), as_warp(std), as_warp(stimulation),
+                    as_warp(grad_in.view(t_steps, batch, -1)), t_steps, carry, as_warp(grad_mean_terms),
+                    as_warp(grad_std_terms)], obs.device)
+            grad_obs = -grad_mean_terms.sum(dim=2) if needs[0] else None
+            grad_mean = grad_mean_terms.sum(dim=0) if needs[1] else None
+            grad_std = grad_std_terms.sum(dim=0) if needs[2] else None
+        return (grad_obs, grad_mean, grad_std, grad_dec_w, grad_dec_b, None, None, *grads_params)
+
+
+def popsan_network(obs, mean, std, decoder_weight, decoder_bias, spec: NetworkSpec, stacked, layer_params):
+    """Action (B, A) and every layer's spikes (T, B, N_l), encoder first, of the whole PopSAN."""
+    contiguous = [t.contiguous() for t in (obs, mean, std, decoder_weight, decoder_bias)]
+    outputs = _PopSANNetwork.apply(*contiguous, spec, stacked, *(t.contiguous() for t in layer_params))
+    return outputs[0], list(outputs[1:])

@@ -1,0 +1,174 @@
+"""Warp kernels of PopSAN's layer recurrences as the whole-network forward/backward uses them.
+
+The synaptic products of a layer arrive as one matrix product of all T x B rows without the bias,
+in `halves` column blocks (2 when the TF32 weight split computed W_hi s and W_lo s in one product);
+these kernels add the blocks and the bias while they run the LIF recurrence, so no separate add or
+bias launch is needed. The output population's kernel also does the rate decoder, and its backward
+starts from dL/d(action). Rows are ordered t * B + b, i.e. (T, B, N) tensors viewed as (T * B, N).
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+
+@wp.func
+def layer_input(currents: wp.array2d(dtype=float), bias: wp.array(dtype=float), halves: int, r: int, n: int,
+                width: int) -> float:
+    x = bias[n] + currents[r, n]
+    if halves == 2:
+        x = x + currents[r, width + n]
+    return x
+
+
+@wp.kernel
+def lif_layer_forward(
+    currents: wp.array2d(dtype=float),
+    bias: wp.array(dtype=float),
+    halves: int,
+    timesteps: int,
+    current_decay: float,
+    voltage_decay: float,
+    threshold: float,
+    store_voltage: int,
+    spikes: wp.array2d(dtype=float),
+    voltage: wp.array2d(dtype=float),
+):
+    """One hidden layer over all T: c = dc c + x_t; v = dv v (1 - o_{t-1}) + c; o = [v > V_th]."""
+    b, n = wp.tid()
+    batch = spikes.shape[0] // timesteps
+    width = spikes.shape[1]
+    c = float(0.0)
+    v = float(0.0)
+    s = float(0.0)
+    for t in range(timesteps):
+        r = t * batch + b
+        c = current_decay * c + layer_input(currents, bias, halves, r, n, width)
+        v = voltage_decay * v * (1.0 - s) + c
+        s = 0.0
+        if v > threshold:
+            s = 1.0
+        spikes[r, n] = s
+        if store_voltage != 0:
+            voltage[r, n] = v
+
+
+@wp.kernel
+def lif_output_decode_forward(
+    currents: wp.array2d(dtype=float),
+    bias: wp.array(dtype=float),
+    halves: int,
+    timesteps: int,
+    current_decay: float,
+    voltage_decay: float,
+    threshold: float,
+    store_voltage: int,
+    decoder_weight: wp.array2d(dtype=float),
+    decoder_bias: wp.array(dtype=float),
+    use_tanh: int,
+    spikes: wp.array2d(dtype=float),
+    voltage: wp.array2d(dtype=float),
+    rates: wp.array2d(dtype=float),
+    action: wp.array2d(dtype=float),
+):
+    """The output population of action a (pop_dim LIF neurons) and its decoder, one thread per (b, a):
+    rate = spikes / T over the T steps, action = sum_p w[a, p] rate[p] + bias[a] (tanh optional)."""
+    b, a = wp.tid()
+    pop = decoder_weight.shape[1]
+    batch = spikes.shape[0] // timesteps
+    width = spikes.shape[1]
+    acc = float(0.0)
+    for p in range(pop):
+        n = a * pop + p
+        c = float(0.0)
+        v = float(0.0)
+        s = float(0.0)
+        count = float(0.0)
+        for t in range(timesteps):
+            r = t * batch + b
+            c = current_decay * c + layer_input(currents, bias, halves, r, n, width)
+            v = voltage_decay * v * (1.0 - s) + c
+            s = 0.0
+            if v > threshold:
+                s = 1.0
+            spikes[r, n] = s
+            if store_voltage != 0:
+                voltage[r, n] = v
+            count = count + s
+        rate = count / float(timesteps)
+        rates[b, n] = rate
+        acc = acc + decoder_weight[a, p] * rate
+    y = acc + decoder_bias[a]
+    if use_tanh != 0:
+        y = wp.tanh(y)
+    action[b, a] = y
+
+
+@wp.func
+def lif_reverse_scan(grad_out: float, v: float, threshold: float, half_width: float, voltage_decay: float,
+                     current_decay: float, g_v_next: float, g_c_next: float) -> wp.vec2:
+    """One reverse-time step of the LIF recurrence: returns (g_v, g_c) at t from those at t + 1."""
+    s = float(0.0)
+    if v > threshold:
+        s = 1.0
+    # o_t feeds v_{t+1} through the reset factor: dv_{t+1}/do_t = -dv * v_t
+    g_o = grad_out - g_v_next * voltage_decay * v
+    h = float(0.0)
+    if wp.abs(v - threshold) < half_width:
+        h = 1.0
+    g_v = g_o * h + g_v_next * voltage_decay * (1.0 - s)
+    return wp.vec2(g_v, g_v + g_c_next * current_decay)
+
+
+@wp.kernel
+def lif_layer_backward(
+    grad_spikes: wp.array2d(dtype=float),
+    voltage: wp.array2d(dtype=float),
+    timesteps: int,
+    current_decay: float,
+    voltage_decay: float,
+    threshold: float,
+    half_width: float,
+    grad_currents: wp.array2d(dtype=float),
+):
+    """dL/d(input current) of every row from dL/d(spikes), by the reverse scan over t."""
+    b, n = wp.tid()
+    batch = voltage.shape[0] // timesteps
+    g = wp.vec2(0.0, 0.0)
+    for i in range(timesteps):
+        r = (timesteps - 1 - i) * batch + b
+        g = lif_reverse_scan(grad_spikes[r, n], voltage[r, n], threshold, half_width, voltage_decay,
+                             current_decay, g[0], g[1])
+        grad_currents[r, n] = g[1]
+
+
+@wp.kernel
+def lif_output_decode_backward(
+    grad_action: wp.array2d(dtype=float),
+    action: wp.array2d(dtype=float),
+    use_tanh: int,
+    decoder_weight: wp.array2d(dtype=float),
+    voltage: wp.array2d(dtype=float),
+    timesteps: int,
+    current_decay: float,
+    voltage_decay: float,
+    threshold: float,
+    half_width: float,
+    grad_currents: wp.array2d(dtype=float),
+):
+    """Output population backward from dL/d(action): every step's spike gets w[a, p] g_a / T."""
+    b, n = wp.tid()
+    pop = decoder_weight.shape[1]
+    a = n // pop
+    p = n - a * pop
+    g_a = grad_action[b, a]
+    if use_tanh != 0:
+        y = action[b, a]
+        g_a = g_a * (1.0 - y * y)
+    g_s = g_a * decoder_weight[a, p] / float(timesteps)
+    batch = voltage.shape[0] // timesteps
+    g = wp.vec2(0.0, 0.0)
+    for i in range(timesteps):
+        r = (timesteps - 1 - i) * batch + b
+        g = lif_reverse_scan(g_s, voltage[r, n], threshold, half_width, voltage_decay, current_decay, g[0], g[1])
+        grad_currents[r, n] = g[1]
