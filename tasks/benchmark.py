@@ -19,8 +19,9 @@ import warp as wp
 import tasks
 
 
-def _parse(argv: list[str]) -> tuple[dict, dict]:
-    opts = {"task": "a1", "num_envs": 4096, "device": None, "steps": 200, "warmup": 20}
+def parse_options(argv: list[str], defaults: dict) -> tuple[dict, dict]:
+    """key=value arguments -> (the tool's options, starting from `defaults`; the rest, as task overrides)."""
+    opts = dict(defaults)
     overrides = {}
     for arg in argv:
         if "=" not in arg:
@@ -32,6 +33,10 @@ def _parse(argv: list[str]) -> tuple[dict, dict]:
             value = raw
         (opts if key in opts else overrides)[key] = value
     return opts, overrides
+
+
+def _parse(argv: list[str]) -> tuple[dict, dict]:
+    return parse_options(argv, {"task": "a1", "num_envs": 4096, "device": None, "steps": 200, "warmup": 20})
 
 
 def _time(fn, steps: int, device) -> float:

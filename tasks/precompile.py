@@ -11,12 +11,13 @@ The SNN and terrain kernels (imported, not all launched here) are compiled whole
 
 from __future__ import annotations
 
-import ast
 import importlib
 import time
 
 import torch
 import warp as wp
+
+from .benchmark import parse_options
 
 STATIC_MODULES = (
     "warp_snn.encoder_kernels",
@@ -88,25 +89,10 @@ def compile_module(module, block_dim: int, arch: int) -> int:
     return bool(module._compile(None, output_arch=arch, use_ptx=False, options=options))
 
 
-def _parse(argv: list[str]) -> tuple[dict, dict]:
-    opts = {"task": "a1", "num_envs": 4096, "arch": 90, "steps": 2}
-    overrides = {}
-    for arg in argv:
-        if "=" not in arg:
-            raise SystemExit(f"arguments are key=value, got {arg!r}")
-        key, raw = arg.split("=", 1)
-        try:
-            value = ast.literal_eval(raw)
-        except (ValueError, SyntaxError):
-            value = raw
-        (opts if key in opts else overrides)[key] = value
-    return opts, overrides
-
-
 def main(argv: list[str]) -> int:
     import tasks  # noqa: PLC0415
 
-    opts, overrides = _parse(argv)
+    opts, overrides = parse_options(argv, {"task": "a1", "num_envs": 4096, "arch": 90, "steps": 2})
     tasks_to_do = str(opts["task"]).split(",")
     arch = int(opts["arch"])
     wp.init()

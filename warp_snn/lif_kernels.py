@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from .network_kernels import lif_reverse_scan
+from .network_kernels import lif_reverse_scan, lif_step
 
 
 @wp.kernel
@@ -30,18 +30,13 @@ def lif_multistep_forward(
     which saves a third of the kernel's memory traffic).
     """
     m = wp.tid()
-    c = float(0.0)
-    v = float(0.0)
-    s = float(0.0)
+    state = wp.vec3(0.0, 0.0, 0.0)
     for t in range(timesteps):
-        c = current_decay * c + synaptic_input[t, m]
-        v = voltage_decay * v * (1.0 - s) + c
-        s = 0.0
-        if v > threshold:
-            s = 1.0
-        spikes[t, m] = s
+        state = lif_step(synaptic_input[t, m], state[0], state[1], state[2], current_decay, voltage_decay,
+                         threshold)
+        spikes[t, m] = state[2]
         if store_voltage != 0:
-            voltage[t, m] = v
+            voltage[t, m] = state[1]
 
 
 @wp.kernel

@@ -21,6 +21,18 @@ def layer_input(currents: wp.array2d(dtype=float), bias: wp.array(dtype=float), 
     return x
 
 
+@wp.func
+def lif_step(x: float, c: float, v: float, s: float, current_decay: float, voltage_decay: float,
+             threshold: float) -> wp.vec3:
+    """One forward step: (c, v, o) at t from the input x_t and (c, v, o) at t - 1."""
+    c_t = current_decay * c + x
+    v_t = voltage_decay * v * (1.0 - s) + c_t
+    o_t = float(0.0)
+    if v_t > threshold:
+        o_t = 1.0
+    return wp.vec3(c_t, v_t, o_t)
+
+
 @wp.kernel
 def lif_layer_forward(
     currents: wp.array2d(dtype=float),
@@ -38,19 +50,14 @@ def lif_layer_forward(
     b, n = wp.tid()
     batch = spikes.shape[0] // timesteps
     width = spikes.shape[1]
-    c = float(0.0)
-    v = float(0.0)
-    s = float(0.0)
+    state = wp.vec3(0.0, 0.0, 0.0)
     for t in range(timesteps):
         r = t * batch + b
-        c = current_decay * c + layer_input(currents, bias, halves, r, n, width)
-        v = voltage_decay * v * (1.0 - s) + c
-        s = 0.0
-        if v > threshold:
-            s = 1.0
-        spikes[r, n] = s
+        state = lif_step(layer_input(currents, bias, halves, r, n, width), state[0], state[1], state[2],
+                         current_decay, voltage_decay, threshold)
+        spikes[r, n] = state[2]
         if store_voltage != 0:
-            voltage[r, n] = v
+            voltage[r, n] = state[1]
 
 
 @wp.kernel
@@ -80,21 +87,16 @@ def lif_output_decode_forward(
     acc = float(0.0)
     for p in range(pop):
         n = a * pop + p
-        c = float(0.0)
-        v = float(0.0)
-        s = float(0.0)
+        state = wp.vec3(0.0, 0.0, 0.0)
         count = float(0.0)
         for t in range(timesteps):
             r = t * batch + b
-            c = current_decay * c + layer_input(currents, bias, halves, r, n, width)
-            v = voltage_decay * v * (1.0 - s) + c
-            s = 0.0
-            if v > threshold:
-                s = 1.0
-            spikes[r, n] = s
+            state = lif_step(layer_input(currents, bias, halves, r, n, width), state[0], state[1], state[2],
+                             current_decay, voltage_decay, threshold)
+            spikes[r, n] = state[2]
             if store_voltage != 0:
-                voltage[r, n] = v
-            count = count + s
+                voltage[r, n] = state[1]
+            count = count + state[2]
         rate = count / float(timesteps)
         rates[b, n] = rate
         acc = acc + decoder_weight[a, p] * rate
