@@ -8,15 +8,30 @@ Both use the same parameters and `state_dict`, and compute the same function.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 
 import torch
+from torch import nn
 
 from .params import EncoderParams, LIFParams
 from .population import BACKENDS, ENCODINGS, PopulationActorBase  # noqa: F401 - re-exported
 from .network import NetworkSpec, popsan_network
 from .reference import pop_encode_reference, spiking_mlp_reference
 from .synapse import StackedSplit, use_tf32_split
+
+class _NetworkCall(nn.Module):
+    """The warp forward of a PopSAN as a module of its own, for `make_graphed_callables` (which takes the
+    parameters of the module it graphs). Holds the PopSAN without becoming its child."""
+
+    def __init__(self, popsan: "PopSAN"):
+        super().__init__()
+        self.popsan = popsan
+
+    def forward(self, obs: torch.Tensor):
+        action, layers = self.popsan._forward_warp(obs)
+        return (action, *layers)
+
 
 class PopSAN(PopulationActorBase):
     """Spiking actor: observation (B, obs_dim) -> action mean (B, act_dim).
@@ -44,11 +59,13 @@ class PopSAN(PopulationActorBase):
         check_inputs: bool = True,
         tf32_split: bool | str = "auto",
         graph_inference: bool = False,
+        graph_training: bool = False,
         seed: int = 0,
         device: torch.device | str | None = None,
     ):
         super().__init__()
         self.graph_inference = graph_inference
+        self.graph_training = graph_training
         self._graphs: dict = {}
         self._splits: list[StackedSplit] = []
         self.timesteps = timesteps
@@ -93,9 +110,34 @@ class PopSAN(PopulationActorBase):
         per_layer = spiking_mlp_reference(spikes, self.synapses, self.lif)
         return [spikes, *per_layer]
 
+    def _graphable(self, obs: torch.Tensor) -> bool:
+        return (obs.is_cuda and self.backend == "warp" and self.encoding == "deterministic"
+                and not torch.cuda.is_current_stream_capturing())
+
     def _use_graph(self, obs: torch.Tensor) -> bool:
-        return (self.graph_inference and obs.is_cuda and self.backend == "warp" and not torch.is_grad_enabled()
-                and self.encoding == "deterministic" and not torch.cuda.is_current_stream_capturing())
+        return self.graph_inference and not torch.is_grad_enabled() and self._graphable(obs)
+
+    def _use_training_graph(self, obs: torch.Tensor) -> bool:
+        return self.graph_training and torch.is_grad_enabled() and self._graphable(obs)
+
+    def _graphed_training_forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, list]:
+        """Forward and backward replayed from CUDA graphs (`torch.cuda.make_graphed_callables`), captured
+        once per batch size: PPO's minibatches all have one size, so each update step costs two replays
+        instead of some hundred launches. Parameters and their gradients stay where they are, so
+        optimizer steps need no re-capture. A capture that fails falls back to eager, with a warning."""
+        key = ("train", obs.shape[0], obs.device, self.timesteps, obs.requires_grad)
+        graphed = self._graphs.get(key)
+        if graphed is None:
+            sample = obs.detach().clone().requires_grad_(obs.requires_grad)
+            try:
+                graphed = torch.cuda.make_graphed_callables(_NetworkCall(self), (sample,))
+            except Exception as exc:  # noqa: BLE001 - keep training; say why the graph is off
+                warnings.warn(f"PopSAN: CUDA-graph training disabled ({type(exc).__name__}: {exc})", stacklevel=3)
+                self.graph_training = False
+                return self._eager_forward(obs)
+            self._graphs[key] = graphed
+        outputs = graphed(obs)
+        return outputs[0], list(outputs[1:])
 
     def _graphed_forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Inference replayed from a CUDA graph captured once per batch size (the rollout's static loop).
@@ -124,6 +166,11 @@ class PopSAN(PopulationActorBase):
         self._record(static_layers)
         return static_out.clone()
 
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_graphs"], state["_splits"] = {}, []  # CUDA graphs and split caches do not copy or pickle
+        return state
+
     def _apply(self, fn, *args, **kwargs):
         self._graphs = {}  # captured graphs hold the old parameter addresses
         return super()._apply(fn, *args, **kwargs)
@@ -132,7 +179,10 @@ class PopSAN(PopulationActorBase):
         obs = self._validate(obs)
         if self._use_graph(obs):
             return self._graphed_forward(obs)
-        action, layers = self._eager_forward(obs)
+        if self._use_training_graph(obs):
+            action, layers = self._graphed_training_forward(obs)
+        else:
+            action, layers = self._eager_forward(obs)
         self._record(layers)
         return action
 
