@@ -3,7 +3,8 @@
 Measures, in one run and on one model:
   env   - `env.step(random actions)`: policy steps/s x num_envs (env steps/s);
   raw   - the same solver stepping the same state `decimation` times per policy step, nothing else
-          (no PD kernel, no contact export, no observations/rewards/resets), as a CUDA graph on the GPU;
+          (no PD kernel, no contact export, no observations/rewards/resets), as a CUDA graph on the GPU,
+          from the state the env run left, with its last joint torques held;
   split - per-phase times from a second, synchronised pass (env.profile = True).
 Other key=value pairs are task overrides (dotted keys, e.g. rewards.torques=-2e-4).
 """
@@ -89,8 +90,9 @@ def main(argv: list[str]) -> int:
     print(f"# {warmup} warm-up steps took {time.perf_counter() - t1:.1f} s", flush=True)
     env_s = _time(env_step, steps, dev)
 
-    env.reset()  # raw stepping starts from the standing pose, with no controller: zero joint torques
-    env.control.joint_f.zero_()
+    # raw stepping goes on from the state the env reached, with the joint torques of its last PD substep
+    # held (a robot dropped with zero torques piles every foot and leg onto the ground: a harder contact
+    # problem than the env's, which made an earlier raw figure slower than the env itself)
     raw = raw_physics_stepper(env)
     _time(raw, warmup, dev)
     raw_s = _time(raw, steps, dev)
@@ -119,4 +121,7 @@ def main(argv: list[str]) -> int:
     for key, value in env.timers.items():
         share = 100.0 * value / split_total if split_total > 0 else 0.0
         print(f"  {key:<14}{1e3 * value / prof_steps:>10.3f} ms{share:>8.1f} %")
+    physics = env.timers.get("physics", 0.0)
+    if physics > 0:
+        print(f"env step / its own physics phase (PD + solver substeps, same pass): {split_total / physics:.2f}x")
     return 0
