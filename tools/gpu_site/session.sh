@@ -9,10 +9,16 @@ TRAIN_S=${2:-400}
 test -f /root/site/.ready || { echo "GPU machine is fresh: stage again"; exit 3; }
 export PYTHONPATH=/root/site:$PWD/tools/gpu_site:$PWD PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/root/wcache
 quiet() { grep --line-buffered -v "^Module \|^Warp \|^   "; }
+graph_flags() {  # the CUDA-graph options, if the PopSAN CUDA tests of the bench phase passed
+  if grep -q " passed" /root/tests_popsan.txt 2>/dev/null && ! grep -q "failed" /root/tests_popsan.txt; then
+    echo "policy.graph_inference=true policy.graph_training=true"
+  fi
+}
 
 if [ "$PHASE" = bench ]; then
 timeout 120 python -m pytest -q tests/test_popsan.py 2>&1 | tail -3 | tee $OUT/tests_popsan.txt
 cp $OUT/tests_popsan.txt /root/tests_popsan.txt
+G=$(graph_flags); echo "graph flags: ${G:-none}"
 timeout 60 python tools/profile.py snn batch=4096,32768 timesteps=5 reps=20 2>&1 | quiet > $OUT/snn.txt
 tail -4 $OUT/snn.txt
 timeout 150 python tools/profile.py train task=a1 num_envs=4096 iterations=5 $G 2>&1 | quiet > $OUT/train_a1.txt
@@ -20,11 +26,7 @@ grep -v "^ " $OUT/train_a1.txt | tail -12
 exit 0
 fi
 
-G=""
-if grep -q " passed" /root/tests_popsan.txt 2>/dev/null && ! grep -q "failed" /root/tests_popsan.txt; then
-  G="policy.graph_inference=true policy.graph_training=true"
-fi
-echo "graph flags: ${G:-none}"
+G=$(graph_flags); echo "graph flags: ${G:-none}"
 
 R=$OUT/runs
 timeout $TRAIN_S python tools/train.py task=a1_flat num_envs=4096 actor=popsan max_iterations=500 save_interval=50 \
