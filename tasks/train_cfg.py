@@ -49,7 +49,6 @@ class PolicyCfg:
     decoder_tanh: bool = False
     backend: str = "warp"
     graph_inference: bool = False  # rollout inference of the (single-stage) PopSAN replayed from a CUDA graph
-    graph_training: bool = False  # the PPO update's PopSAN forward and backward replayed from CUDA graphs
 
 
 @dataclass

@@ -8,7 +8,7 @@ from snn_helpers import assert_grads_close, devices, randomised_popsan
 
 import warp_snn
 
-WIDTHS = [(32, 16), (48,), (20, 24, 16)]
+WIDTHS = [(32, 16), (48,), (20, 24, 16), ()]
 
 
 def _layer_spikes(model) -> list[torch.Tensor]:
@@ -266,30 +266,3 @@ def test_training_after_an_inference_mode_rollout():
         model(rollout_obs)
     model(rollout_obs.clone()).sum().backward()  # rsl-rl's update reads observations stored in the rollout
     assert all(p.grad is not None for p in model.parameters())
-
-
-@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
-def test_graph_training_matches_eager_gradients_across_updates():
-    model = randomised_popsan(9, 4, (32, 16), 5, "cuda:0")
-    obs = torch.randn(257, 9, device="cuda:0") * 2
-    weights = torch.linspace(-1, 1, 4, device="cuda:0")
-
-    def grads(graphed: bool, inputs):
-        model.graph_training = graphed
-        model.zero_grad(set_to_none=True)
-        action = model(inputs)
-        (action * weights).sum().backward()
-        return action.detach().clone(), [p.grad.clone() for p in model.parameters()]
-
-    for step in range(3):
-        inputs = obs * (1.0 + 0.1 * step)  # new inputs every replay
-        eager_action, eager_grads = grads(False, inputs)
-        graph_action, graph_grads = grads(True, inputs)
-        assert model.graph_training, "the capture failed and fell back to eager"
-        torch.testing.assert_close(graph_action, eager_action, rtol=0, atol=1e-6)
-        for name, (g, g_ref) in zip([n for n, _ in model.named_parameters()], zip(graph_grads, eager_grads)):
-            assert_grads_close(g, g_ref, name, rtol=1e-5)
-        with torch.no_grad():  # an optimizer step, in place
-            for p, g in zip(model.parameters(), eager_grads):
-                p.sub_(0.05 * g)
-    assert len([k for k in model._graphs if k[0] == "train"]) == 1

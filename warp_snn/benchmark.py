@@ -92,13 +92,11 @@ def main(argv: list[str]) -> int:
                                                          else "perf_counter"))
     print("# times in ms; 'warp' = fused kernels, synapse products chosen automatically (tf32_split='auto'),"
           " 'warp32' = plain fp32 cuBLAS, 'warptf32' = TF32-split tensor-core products (fp32 accuracy),"
-          " 'graph' = PopSAN(graph_inference=True) for fwd, PopSAN(graph_training=True) for fb:"
-          " replayed from CUDA graphs")
+          " 'graph' = PopSAN(graph_inference=True): the inference forward replayed from a CUDA graph")
     cols = ["fwd warp", "fwd warp32", "fwd warptf32"] + (["fwd graph"] if use_graph else []) + [
-            "fwd torch", "fwd mlp", "fb warp", "fb warp32", "fb warptf32"] + (["fb graph"] if use_graph else []) + [
-            "fb torch", "fb mlp"]
+            "fwd torch", "fwd mlp", "fb warp", "fb warp32", "fb warptf32", "fb torch", "fb mlp"]
     ratios = ["fwd torch/warp"] + (["fwd torch/graph"] if use_graph else []) + ["fwd warp/mlp",
-              "fb torch/warp"] + (["fb torch/graph"] if use_graph else []) + ["fb warp/mlp"]
+              "fb torch/warp", "fb warp/mlp"]
     print(f"{'batch':>6} {'T':>2} " + " ".join(f"{c:>10}" for c in cols) + " | " + " ".join(f"{r:>15}" for r in ratios))
     torch.manual_seed(0)
     if opts["trace"].lower() in ("1", "true", "yes"):
@@ -153,20 +151,10 @@ def main(argv: list[str]) -> int:
                     print(f"# CUDA graph capture failed: {type(exc).__name__}: {exc}", flush=True)
                     t["fwd graph"] = float("nan")
                 snn.graph_inference = False
-                snn.graph_training = True
-                try:
-                    t["fb graph"] = time_call(forward_backward(snn), device, reps, warmup)
-                    if not snn.graph_training:  # the capture failed and PopSAN fell back to eager
-                        t["fb graph"] = float("nan")
-                except Exception as exc:  # noqa: BLE001
-                    print(f"# CUDA graph training failed: {type(exc).__name__}: {exc}", flush=True)
-                    t["fb graph"] = float("nan")
-                snn.graph_training = False
             r = {"fwd torch/warp": t["fwd torch"] / t["fwd warp"], "fwd warp/mlp": t["fwd warp"] / t["fwd mlp"],
                  "fb torch/warp": t["fb torch"] / t["fb warp"], "fb warp/mlp": t["fb warp"] / t["fb mlp"]}
             if use_graph:
                 r["fwd torch/graph"] = t["fwd torch"] / t["fwd graph"]
-                r["fb torch/graph"] = t["fb torch"] / t["fb graph"]
             print(f"{batch:>6} {timesteps:>2} " + " ".join(f"{t[c] * 1e3:>10.3f}" for c in cols) + " | "
                   + " ".join(f"{r[k]:>15.2f}" for k in ratios), flush=True)
     return 0

@@ -4,7 +4,7 @@ At 4096 envs the network's time is mostly launch and autograd overhead, not arit
 network runs as few launches as the math allows and a single autograd node:
   forward  - encoder kernel; per layer one matrix product of all T x B rows (both TF32 halves in one
              product when split) and one LIF kernel that adds the halves and the bias; the output
-             population's kernel also decodes the rates into the action;
+             population's also writes firing rates, which one more small kernel decodes into the action;
   backward - the output kernel's reverse scan starts from dL/d(action); per layer the weight and
              input gradients (`spike_linear_grads`), a bias sum and the previous layer's reverse
              scan; the encoder's reverse scan last.
@@ -21,7 +21,7 @@ import torch
 from . import encoder_kernels as ek
 from . import network_kernels as nk
 from .params import LIFParams
-from .synapse import _TF32Scope, spike_linear_grads
+from .synapse import _TF32Scope, input_grad, spike_linear_grads
 from .warp_interop import as_warp, launch
 
 
@@ -34,7 +34,8 @@ class NetworkSpec:
     bernoulli_seed: int | None
     lif: LIFParams
     decoder_tanh: bool
-    split: bool  # TF32-split products (CUDA only)
+    split: bool  # TF32-split products in the forward (CUDA only; the split weights are cached)
+    split_backward: bool  # and in the backward, where the split of dL/dc costs launches of its own
 
 
 def _empty(shape, like: torch.Tensor) -> torch.Tensor:
@@ -72,16 +73,18 @@ class _PopSANNetwork(torch.autograd.Function):
                 currents = layers[-1] @ weight.t()
             out = _empty((rows, width), obs)
             voltage = _empty((rows, width), obs) if store else none
-            common = [as_warp(currents), as_warp(bias), 2 if spec.split else 1, t_steps, p.current_decay,
-                      p.voltage_decay, p.threshold, int(store)]
-            if index < n_layers - 1:
-                launch(nk.lif_layer_forward, (batch, width), common + [as_warp(out), as_warp(voltage)], obs.device)
-            else:
+            last = index == n_layers - 1
+            if last:
                 rates = _empty((batch, width), obs)
+            launch(nk.lif_layer_forward, (batch, width),
+                   [as_warp(currents), as_warp(bias), 2 if spec.split else 1, t_steps, p.current_decay,
+                    p.voltage_decay, p.threshold, int(store), int(last), as_warp(out), as_warp(voltage),
+                    as_warp(rates if last else none)], obs.device)
+            if last:
                 action = _empty((batch, act_dim), obs)
-                launch(nk.lif_output_decode_forward, (batch, act_dim),
-                       common + [as_warp(decoder_weight), as_warp(decoder_bias), int(spec.decoder_tanh),
-                                 as_warp(out), as_warp(voltage), as_warp(rates), as_warp(action)], obs.device)
+                launch(nk.decode_rates, (batch, act_dim),
+                       [as_warp(rates), as_warp(decoder_weight), as_warp(decoder_bias), int(spec.decoder_tanh),
+                        as_warp(action)], obs.device)
             layers.append(out)
             voltages.append(voltage)
         ctx.spec = spec
@@ -119,32 +122,42 @@ class _PopSANNetwork(torch.autograd.Function):
                 as_warp(voltages[-1]), t_steps, p.current_decay, p.voltage_decay, p.threshold,
                 p.surrogate_half_width, as_warp(grad_currents)], obs.device)
         need_encoder = any(needs[:3])
+        carry = 0.0 if spec.bernoulli_seed is not None else 1.0 - spec.encoder_threshold
         grads_params: list[torch.Tensor | None] = [None] * (2 * n)
+        splits = [None] * n
+        if spec.split and spec.split_backward:
+            splits = [(s[: s.shape[0] // 2], s[s.shape[0] // 2:]) for s in stacked]
+        grad_weighted = none = _empty((1, 1), obs)
         for index in reversed(range(n)):
             weight = params[2 * index]
-            split = None
-            if spec.split:
-                rows = weight.shape[0]
-                split = (stacked[index][:rows], stacked[index][rows:])
-            need_input = index > 0 or need_encoder
-            grad_w, grad_in = spike_linear_grads(grad_currents, layers[index], weight, split, need_input)
+            grad_w, grad_in = spike_linear_grads(grad_currents, layers[index], weight, splits[index], index > 0)
             grads_params[2 * index] = grad_w if needs[7 + 2 * index] else None
             grads_params[2 * index + 1] = grad_currents.sum(dim=0) if needs[8 + 2 * index] else None
-            if index == 0 or not need_input:
+            if index == 0:
                 break
+            first_hidden = index == 1 and need_encoder
             grad_currents = _empty(grad_in.shape, obs)
+            if first_hidden:
+                grad_weighted = _empty((batch, grad_in.shape[1]), obs)
             launch(nk.lif_layer_backward, (batch, grad_in.shape[1]),
                    [as_warp(grad_in), as_warp(voltages[index - 1]), t_steps, p.current_decay, p.voltage_decay,
-                    p.threshold, p.surrogate_half_width, as_warp(grad_currents)], obs.device)
+                    p.threshold, p.surrogate_half_width, carry, int(first_hidden), as_warp(grad_currents),
+                    as_warp(grad_weighted if first_hidden else none)], obs.device)
 
         grad_obs = grad_mean = grad_std = None
+        if need_encoder and n == 1:  # no hidden layer: the output population feeds on the encoder directly
+            weights = [sum(carry**j for j in range(t + 1)) for t in range(t_steps)]
+            grad_weighted = torch.einsum("t,tbn->bn", torch.tensor(weights, device=obs.device, dtype=obs.dtype),
+                                         grad_currents.view(t_steps, batch, -1))
         if need_encoder:
+            # dL/dA = sum_t w_t dL/ds_t = (sum_t w_t dL/dc_t) W_1: the encoder's scan is in the weights w_t,
+            # so its kernel runs as one step with no carry on dL/dA
+            grad_stimulation = input_grad(grad_weighted, params[0], splits[0])
             grad_mean_terms = _empty((batch, obs_dim, pop), obs)
             grad_std_terms = torch.empty_like(grad_mean_terms)
-            carry = 0.0 if spec.bernoulli_seed is not None else 1.0 - spec.encoder_threshold
             launch(ek.pop_encode_backward, (batch, obs_dim, pop),
                    [as_warp(obs), as_warp(mean), as_warp(std), as_warp(stimulation),
-                    as_warp(grad_in.view(t_steps, batch, -1)), t_steps, carry, as_warp(grad_mean_terms),
+                    as_warp(grad_stimulation.view(1, batch, -1)), 1, 0.0, as_warp(grad_mean_terms),
                     as_warp(grad_std_terms)], obs.device)
             grad_obs = -grad_mean_terms.sum(dim=2) if needs[0] else None
             grad_mean = grad_mean_terms.sum(dim=0) if needs[1] else None

@@ -3,8 +3,8 @@
 The synaptic products of a layer arrive as one matrix product of all T x B rows without the bias,
 in `halves` column blocks (2 when the TF32 weight split computed W_hi s and W_lo s in one product);
 these kernels add the blocks and the bias while they run the LIF recurrence, so no separate add or
-bias launch is needed. The output population's kernel also does the rate decoder, and its backward
-starts from dL/d(action). Rows are ordered t * B + b, i.e. (T, B, N) tensors viewed as (T * B, N).
+bias launch is needed. The output population's pass also writes the firing rates for the decoder, and
+its backward starts from dL/d(action). Rows are ordered t * B + b, i.e. (T, B, N) tensors viewed as (T * B, N).
 """
 
 from __future__ import annotations
@@ -43,14 +43,21 @@ def lif_layer_forward(
     voltage_decay: float,
     threshold: float,
     store_voltage: int,
+    write_rates: int,
     spikes: wp.array2d(dtype=float),
     voltage: wp.array2d(dtype=float),
+    rates: wp.array2d(dtype=float),
 ):
-    """One hidden layer over all T: c = dc c + x_t; v = dv v (1 - o_{t-1}) + c; o = [v > V_th]."""
+    """One layer over all T: c = dc c + x_t; v = dv v (1 - o_{t-1}) + c; o = [v > V_th].
+
+    One thread per (sample, neuron). For the output population (`write_rates`) it also writes the
+    firing rate spikes / T of every neuron, which `decode_rates` turns into the action.
+    """
     b, n = wp.tid()
     batch = spikes.shape[0] // timesteps
     width = spikes.shape[1]
     state = wp.vec3(0.0, 0.0, 0.0)
+    count = float(0.0)
     for t in range(timesteps):
         r = t * batch + b
         state = lif_step(layer_input(currents, bias, halves, r, n, width), state[0], state[1], state[2],
@@ -58,48 +65,25 @@ def lif_layer_forward(
         spikes[r, n] = state[2]
         if store_voltage != 0:
             voltage[r, n] = state[1]
+        count = count + state[2]
+    if write_rates != 0:
+        rates[b, n] = count / float(timesteps)
 
 
 @wp.kernel
-def lif_output_decode_forward(
-    currents: wp.array2d(dtype=float),
-    bias: wp.array(dtype=float),
-    halves: int,
-    timesteps: int,
-    current_decay: float,
-    voltage_decay: float,
-    threshold: float,
-    store_voltage: int,
+def decode_rates(
+    rates: wp.array2d(dtype=float),
     decoder_weight: wp.array2d(dtype=float),
     decoder_bias: wp.array(dtype=float),
     use_tanh: int,
-    spikes: wp.array2d(dtype=float),
-    voltage: wp.array2d(dtype=float),
-    rates: wp.array2d(dtype=float),
     action: wp.array2d(dtype=float),
 ):
-    """The output population of action a (pop_dim LIF neurons) and its decoder, one thread per (b, a):
-    rate = spikes / T over the T steps, action = sum_p w[a, p] rate[p] + bias[a] (tanh optional)."""
+    """action[b, a] = sum_p w[a, p] rate[b, a * pop + p] + bias[a], tanh optional; one thread per (b, a)."""
     b, a = wp.tid()
     pop = decoder_weight.shape[1]
-    batch = spikes.shape[0] // timesteps
-    width = spikes.shape[1]
     acc = float(0.0)
     for p in range(pop):
-        n = a * pop + p
-        state = wp.vec3(0.0, 0.0, 0.0)
-        count = float(0.0)
-        for t in range(timesteps):
-            r = t * batch + b
-            state = lif_step(layer_input(currents, bias, halves, r, n, width), state[0], state[1], state[2],
-                             current_decay, voltage_decay, threshold)
-            spikes[r, n] = state[2]
-            if store_voltage != 0:
-                voltage[r, n] = state[1]
-            count = count + state[2]
-        rate = count / float(timesteps)
-        rates[b, n] = rate
-        acc = acc + decoder_weight[a, p] * rate
+        acc = acc + decoder_weight[a, p] * rates[b, a * pop + p]
     y = acc + decoder_bias[a]
     if use_tanh != 0:
         y = wp.tanh(y)
@@ -131,17 +115,36 @@ def lif_layer_backward(
     voltage_decay: float,
     threshold: float,
     half_width: float,
+    encoder_carry: float,
+    weighted_sum: int,
     grad_currents: wp.array2d(dtype=float),
+    grad_weighted: wp.array2d(dtype=float),
 ):
-    """dL/d(input current) of every row from dL/d(spikes), by the reverse scan over t."""
+    """dL/d(input current) of every row from dL/d(spikes), by the reverse scan over t.
+
+    For the first hidden layer (`weighted_sum` = 1) it also writes sum_t w_t dL/dc_t per sample, with
+    w_t = sum_{j <= t} carry^j: the encoder's reverse scan folded forward, so that dL/dA of the encoder
+    is this (B, N) sum times W (one product of B rows instead of T x B).
+    """
     b, n = wp.tid()
     batch = voltage.shape[0] // timesteps
     g = wp.vec2(0.0, 0.0)
+    acc = float(0.0)
     for i in range(timesteps):
-        r = (timesteps - 1 - i) * batch + b
+        t = timesteps - 1 - i
+        r = t * batch + b
         g = lif_reverse_scan(grad_spikes[r, n], voltage[r, n], threshold, half_width, voltage_decay,
                              current_decay, g[0], g[1])
         grad_currents[r, n] = g[1]
+        if weighted_sum != 0:
+            w = float(0.0)
+            power = float(1.0)
+            for j in range(t + 1):
+                w = w + power
+                power = power * encoder_carry
+            acc = acc + w * g[1]
+    if weighted_sum != 0:
+        grad_weighted[b, n] = acc
 
 
 @wp.kernel

@@ -8,30 +8,15 @@ Both use the same parameters and `state_dict`, and compute the same function.
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Sequence
 
 import torch
-from torch import nn
 
 from .params import EncoderParams, LIFParams
 from .population import BACKENDS, ENCODINGS, PopulationActorBase  # noqa: F401 - re-exported
 from .network import NetworkSpec, popsan_network
 from .reference import pop_encode_reference, spiking_mlp_reference
 from .synapse import StackedSplit, use_tf32_split
-
-class _NetworkCall(nn.Module):
-    """The warp forward of a PopSAN as a module of its own, for `make_graphed_callables` (which takes the
-    parameters of the module it graphs). Holds the PopSAN without becoming its child."""
-
-    def __init__(self, popsan: "PopSAN"):
-        super().__init__()
-        self.popsan = popsan
-
-    def forward(self, obs: torch.Tensor):
-        action, layers = self.popsan._forward_warp(obs)
-        return (action, *layers)
-
 
 class PopSAN(PopulationActorBase):
     """Spiking actor: observation (B, obs_dim) -> action mean (B, act_dim).
@@ -59,13 +44,11 @@ class PopSAN(PopulationActorBase):
         check_inputs: bool = True,
         tf32_split: bool | str = "auto",
         graph_inference: bool = False,
-        graph_training: bool = False,
         seed: int = 0,
         device: torch.device | str | None = None,
     ):
         super().__init__()
         self.graph_inference = graph_inference
-        self.graph_training = graph_training
         self._graphs: dict = {}
         self._splits: list[StackedSplit] = []
         self.timesteps = timesteps
@@ -94,8 +77,13 @@ class PopSAN(PopulationActorBase):
         """Action and layer spikes from the whole-network Function (`warp_snn.network`)."""
         seed = self._bernoulli_seed() if self.encoding == "bernoulli" else None
         # the split weights are cached between updates, so the split costs no launches here: use it at any size
-        split = use_tf32_split(self.timesteps * obs.shape[0], obs.device, self.tf32_split, min_rows=0)
-        spec = NetworkSpec(self.timesteps, self.encoder_params.threshold, seed, self.lif, self.decoder_tanh, split)
+        rows = self.timesteps * obs.shape[0]
+        split = use_tf32_split(rows, obs.device, self.tf32_split, min_rows=0)
+        # the backward's split adds launches (splitting dL/dc, 3 products instead of 1): worth it only where
+        # the GPU, not the launch rate, bounds the time (PPO minibatches: yes; a 4096-row call: no)
+        split_backward = use_tf32_split(rows, obs.device, self.tf32_split)
+        spec = NetworkSpec(self.timesteps, self.encoder_params.threshold, seed, self.lif, self.decoder_tanh, split,
+                           split_backward)
         if len(self._splits) != len(self.synapses):
             self._splits = [StackedSplit() for _ in self.synapses]
         stacked = [cache(s.weight) for cache, s in zip(self._splits, self.synapses)] if split else None
@@ -116,28 +104,6 @@ class PopSAN(PopulationActorBase):
 
     def _use_graph(self, obs: torch.Tensor) -> bool:
         return self.graph_inference and not torch.is_grad_enabled() and self._graphable(obs)
-
-    def _use_training_graph(self, obs: torch.Tensor) -> bool:
-        return self.graph_training and torch.is_grad_enabled() and self._graphable(obs)
-
-    def _graphed_training_forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, list]:
-        """Forward and backward replayed from CUDA graphs (`torch.cuda.make_graphed_callables`), captured
-        once per batch size: PPO's minibatches all have one size, so each update step costs two replays
-        instead of some hundred launches. Parameters and their gradients stay where they are, so
-        optimizer steps need no re-capture. A capture that fails falls back to eager, with a warning."""
-        key = ("train", obs.shape[0], obs.device, self.timesteps, obs.requires_grad)
-        graphed = self._graphs.get(key)
-        if graphed is None:
-            sample = obs.detach().clone().requires_grad_(obs.requires_grad)
-            try:
-                graphed = torch.cuda.make_graphed_callables(_NetworkCall(self), (sample,))
-            except Exception as exc:  # noqa: BLE001 - keep training; say why the graph is off
-                warnings.warn(f"PopSAN: CUDA-graph training disabled ({type(exc).__name__}: {exc})", stacklevel=3)
-                self.graph_training = False
-                return self._eager_forward(obs)
-            self._graphs[key] = graphed
-        outputs = graphed(obs)
-        return outputs[0], list(outputs[1:])
 
     def _graphed_forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Inference replayed from a CUDA graph captured once per batch size (the rollout's static loop).
@@ -179,10 +145,7 @@ class PopSAN(PopulationActorBase):
         obs = self._validate(obs)
         if self._use_graph(obs):
             return self._graphed_forward(obs)
-        if self._use_training_graph(obs):
-            action, layers = self._graphed_training_forward(obs)
-        else:
-            action, layers = self._eager_forward(obs)
+        action, layers = self._eager_forward(obs)
         self._record(layers)
         return action
 

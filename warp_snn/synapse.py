@@ -39,16 +39,24 @@ def spike_linear_grads(grad_out: torch.Tensor, spikes: torch.Tensor, weight: tor
     if split is None:
         grad_weight = grad_out.t() @ spikes
         return grad_weight, (grad_out @ weight if need_spikes else None)
-    w_hi, w_lo = split
     g_hi, g_lo = split_tf32(grad_out)
     with _TF32Scope():
         grad_weight = g_hi.t() @ spikes
         grad_weight.addmm_(g_lo.t(), spikes)
-        grad_spikes = None
-        if need_spikes:
-            grad_spikes = g_hi @ w_hi
-            grad_spikes.addmm_(g_hi, w_lo).addmm_(g_lo, w_hi)
-    return grad_weight, grad_spikes
+    return grad_weight, (_input_grad_split(g_hi, g_lo, *split) if need_spikes else None)
+
+
+def _input_grad_split(g_hi, g_lo, w_hi, w_lo) -> torch.Tensor:
+    with _TF32Scope():
+        grad = g_hi @ w_hi
+        return grad.addmm_(g_hi, w_lo).addmm_(g_lo, w_hi)
+
+
+def input_grad(grad_out: torch.Tensor, weight: torch.Tensor, split: tuple[torch.Tensor, torch.Tensor] | None):
+    """dL/ds = dL/dout W of out = s W^T (TF32-split products when `split` = (W_hi, W_lo) is given)."""
+    if split is None:
+        return grad_out @ weight
+    return _input_grad_split(*split_tf32(grad_out), *split)
 
 
 class _SpikeLinearTF32(torch.autograd.Function):

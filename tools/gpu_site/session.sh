@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # One GPU-machine session after staging (docs/gpu_session.md): CUDA tests, benchmarks, then trainings
 # side by side until the time is up. Writes logs and the last checkpoint of each run under $OUT.
-# Usage: bash tools/gpu_site/session.sh bench            (tests + benchmarks, ~4 min)
+# Usage: bash tools/gpu_site/session.sh bench            (tests + benchmarks, ~2 min)
 #        bash tools/gpu_site/session.sh train <seconds>  (the trainings; graph flags if bench's tests passed)
+#        bash tools/gpu_site/session.sh all <seconds>    (both in one call: no idle gap for the pool to reclaim)
 set -u
 PHASE=${1:-bench}
 TRAIN_S=${2:-400}
@@ -11,11 +12,11 @@ export PYTHONPATH=/root/site:$PWD/tools/gpu_site:$PWD PYTHONUNBUFFERED=1 WARP_CA
 quiet() { grep --line-buffered -v "^Module \|^Warp \|^   "; }
 graph_flags() {  # the CUDA-graph options, if the PopSAN CUDA tests of the bench phase passed
   if grep -q " passed" /root/tests_popsan.txt 2>/dev/null && ! grep -q "failed" /root/tests_popsan.txt; then
-    echo "policy.graph_inference=true policy.graph_training=true"
+    echo "policy.graph_inference=true"
   fi
 }
 
-if [ "$PHASE" = bench ]; then
+if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
 timeout 120 python -m pytest -q tests/test_popsan.py 2>&1 | tail -3 | tee $OUT/tests_popsan.txt
 cp $OUT/tests_popsan.txt /root/tests_popsan.txt
 G=$(graph_flags); echo "graph flags: ${G:-none}"
@@ -23,7 +24,7 @@ timeout 60 python tools/profile.py snn batch=4096,32768 timesteps=5 reps=20 2>&1
 tail -4 $OUT/snn.txt
 timeout 150 python tools/profile.py train task=a1 num_envs=4096 iterations=5 $G 2>&1 | quiet > $OUT/train_a1.txt
 grep -v "^ " $OUT/train_a1.txt | tail -12
-exit 0
+[ "$PHASE" = bench ] && exit 0
 fi
 
 G=$(graph_flags); echo "graph flags: ${G:-none}"
