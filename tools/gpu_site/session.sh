@@ -29,7 +29,7 @@ fi
 
 G=$(graph_flags); echo "graph flags: ${G:-none}"
 
-R=$OUT/runs
+R=/root/runs  # outside $OUT: what comes back must lie at most a folder or two deep, so it is copied flat below
 timeout $TRAIN_S python tools/train.py task=a1_flat num_envs=4096 actor=popsan max_iterations=500 save_interval=50 \
   run_name=popsan log_root=$R $G > $OUT/a1_flat_popsan.log 2>&1 &
 timeout $TRAIN_S python tools/train.py task=a1_flat num_envs=4096 actor=mlp max_iterations=500 save_interval=50 \
@@ -37,6 +37,11 @@ timeout $TRAIN_S python tools/train.py task=a1_flat num_envs=4096 actor=mlp max_
 timeout $TRAIN_S python tools/train.py task=humanoid num_envs=4096 max_iterations=1500 save_interval=50 \
   run_name=popsan log_root=$R $G > $OUT/humanoid_popsan.log 2>&1 &
 wait
-for d in $R/*/*; do ls $d/model_*.pt 2>/dev/null | sort -V | head -n -1 | xargs -r rm; done
-du -sh $R
+for d in $R/*/*; do  # the last checkpoint and the TensorBoard events of each run, as <task>__<run>__<file>
+  name=$(basename $(dirname $d))__$(basename $d)
+  last=$(ls $d/model_*.pt 2>/dev/null | sort -V | tail -1)
+  [ -n "$last" ] && cp $last $OUT/${name}__$(basename $last)
+  for e in $d/events.out.tfevents*; do [ -f "$e" ] && cp $e $OUT/${name}__tfevents; done
+done
+ls -la $OUT
 for f in $OUT/*.log; do echo "== $f"; tail -c 400 $f | tr '\r' '\n' | tail -4; done

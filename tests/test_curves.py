@@ -1,0 +1,54 @@
+"""tools/curves.py: console-log parsing, TensorBoard reading, the PNG and CSV."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+from tasks import curves
+
+LOG = (
+    "Warp 1.19.0 initialized:\n"
+    "it 1/3 [#---] | 60.2k steps/s | lin vel 0 | ETA 0:00:02\r"
+    "it 2/3 [##--] | 94.8k steps/s | reward 0.5 | ep len 14.1 | lin vel 0.25 | level 2.52 | ETA 0:00:01\r"
+    "it 3/3 [####] | 93.3k steps/s | reward 1.25 | ep len 20 | lin vel 0.5 | level 2.5 | ETA 0:00:00\n"
+)
+
+
+def test_console_log_is_parsed_per_iteration(tmp_path):
+    path = tmp_path / "train.log"
+    path.write_text(LOG)
+    series = curves.read_console_log(str(path))
+    assert series["Train/mean_reward"] == [(2, 0.5), (3, 1.25)]
+    assert series["Episode_Reward/tracking_lin_vel"] == [(1, 0.0), (2, 0.25), (3, 0.5)]
+    assert series["Curriculum/terrain_level"] == [(2, 2.52), (3, 2.5)]
+
+
+def test_tensorboard_run_plot_and_csv(tmp_path):
+    from torch.utils.tensorboard import SummaryWriter
+
+    run = tmp_path / "run"
+    writer = SummaryWriter(log_dir=str(run))
+    for it in range(4):
+        writer.add_scalar("Train/mean_reward", 2.0 * it, it)
+        writer.add_scalar("Train/mean_episode_length", 10.0 + it, it)
+    writer.close()
+    log = tmp_path / "train.log"
+    log.write_text(LOG)
+    out, table = tmp_path / "c.png", tmp_path / "c.csv"
+    assert curves.main([f"out={out}", f"csv={table}", f"tb={run}", f"log={log}"]) == 0
+    assert out.stat().st_size > 1000
+    rows = list(csv.DictReader(table.open()))
+    tb_rewards = [(int(r["iteration"]), float(r["value"])) for r in rows
+                  if r["run"] == "tb" and r["tag"] == "Train/mean_reward"]
+    assert tb_rewards == [(0, 0.0), (1, 2.0), (2, 4.0), (3, 6.0)]
+
+
+def test_missing_run_is_a_clear_error(tmp_path):
+    with pytest.raises(SystemExit, match="no such file"):
+        curves.main([f"out={tmp_path / 'c.png'}", f"x={tmp_path / 'nope'}"])
+    empty = tmp_path / "empty.log"
+    empty.write_text("nothing here\n")
+    with pytest.raises(SystemExit, match="no training scalars"):
+        curves.main([f"out={tmp_path / 'c.png'}", f"x={empty}"])
