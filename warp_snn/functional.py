@@ -11,7 +11,7 @@ import torch
 from . import encoder_kernels as ek
 from . import lif_kernels as lk
 from .params import LIFParams
-from .warp_interop import as_warp, launch
+from .warp_interop import launch
 
 
 class _PopEncode(torch.autograd.Function):
@@ -26,8 +26,8 @@ class _PopEncode(torch.autograd.Function):
         stimulation = torch.empty(batch, n, device=obs.device, dtype=obs.dtype)
         spikes = torch.empty(timesteps, batch, n, device=obs.device, dtype=obs.dtype)
         bernoulli = bernoulli_seed is not None
-        inputs = [as_warp(obs), as_warp(mean), as_warp(std), timesteps, threshold, int(bernoulli),
-                  int(bernoulli_seed) if bernoulli else 0, as_warp(stimulation), as_warp(spikes)]
+        inputs = [obs, mean, std, timesteps, threshold, int(bernoulli),
+                  int(bernoulli_seed) if bernoulli else 0, stimulation, spikes]
         launch(ek.pop_encode_forward, (batch, obs_dim, pop), inputs, obs.device)
         ctx.carry = 0.0 if bernoulli else 1.0 - threshold
         ctx.save_for_backward(obs, mean, std, stimulation)
@@ -43,8 +43,8 @@ class _PopEncode(torch.autograd.Function):
         grad_spikes = grad_spikes.contiguous()
         grad_mean_terms = torch.empty(batch, obs_dim, pop, device=obs.device, dtype=obs.dtype)
         grad_std_terms = torch.empty_like(grad_mean_terms)
-        inputs = [as_warp(obs), as_warp(mean), as_warp(std), as_warp(stimulation), as_warp(grad_spikes),
-                  ctx.timesteps, ctx.carry, as_warp(grad_mean_terms), as_warp(grad_std_terms)]
+        inputs = [obs, mean, std, stimulation, grad_spikes,
+                  ctx.timesteps, ctx.carry, grad_mean_terms, grad_std_terms]
         launch(ek.pop_encode_backward, (batch, obs_dim, pop), inputs, obs.device)
         grad_obs = -grad_mean_terms.sum(dim=2) if ctx.needs_input_grad[0] else None
         grad_mean = grad_mean_terms.sum(dim=0) if ctx.needs_input_grad[1] else None
@@ -70,8 +70,8 @@ class _LIFMultistep(torch.autograd.Function):
         spikes = torch.empty_like(x2)
         store = bool(ctx.needs_input_grad[0])  # False in inference (no_grad) and for constant inputs
         voltage = torch.empty_like(x2) if store else torch.empty(1, 1, device=x.device, dtype=x.dtype)
-        inputs = [as_warp(x2), timesteps, params.current_decay, params.voltage_decay, params.threshold,
-                  int(store), as_warp(spikes), as_warp(voltage)]
+        inputs = [x2, timesteps, params.current_decay, params.voltage_decay, params.threshold,
+                  int(store), spikes, voltage]
         launch(lk.lif_multistep_forward, x2.shape[1], inputs, x.device)
         ctx.save_for_backward(voltage)
         ctx.params = params
@@ -85,8 +85,8 @@ class _LIFMultistep(torch.autograd.Function):
         timesteps = voltage.shape[0]
         g = grad_spikes.contiguous().view(timesteps, -1)
         grad_input = torch.empty_like(g)
-        inputs = [as_warp(g), as_warp(voltage), timesteps, p.current_decay, p.voltage_decay, p.threshold,
-                  p.surrogate_half_width, as_warp(grad_input)]
+        inputs = [g, voltage, timesteps, p.current_decay, p.voltage_decay, p.threshold,
+                  p.surrogate_half_width, grad_input]
         launch(lk.lif_multistep_backward, g.shape[1], inputs, g.device)
         return grad_input.view(ctx.shape), None
 

@@ -22,7 +22,7 @@ from . import encoder_kernels as ek
 from . import network_kernels as nk
 from .params import LIFParams
 from .synapse import _TF32Scope, input_grad, spike_linear_grads
-from .warp_interop import as_warp, launch
+from .warp_interop import launch
 
 
 @dataclass(frozen=True)
@@ -55,8 +55,8 @@ class _PopSANNetwork(torch.autograd.Function):
         spikes = _empty((t_steps, batch, obs_dim * pop), obs)
         bernoulli = spec.bernoulli_seed is not None
         launch(ek.pop_encode_forward, (batch, obs_dim, pop),
-               [as_warp(obs), as_warp(mean), as_warp(std), t_steps, spec.encoder_threshold, int(bernoulli),
-                int(spec.bernoulli_seed) if bernoulli else 0, as_warp(stimulation), as_warp(spikes)], obs.device)
+               [obs, mean, std, t_steps, spec.encoder_threshold, int(bernoulli),
+                int(spec.bernoulli_seed) if bernoulli else 0, stimulation, spikes], obs.device)
         rows = t_steps * batch
         layers = [spikes.view(rows, -1)]
         voltages = []
@@ -77,14 +77,14 @@ class _PopSANNetwork(torch.autograd.Function):
             if last:
                 rates = _empty((batch, width), obs)
             launch(nk.lif_layer_forward, (batch, width),
-                   [as_warp(currents), as_warp(bias), 2 if spec.split else 1, t_steps, p.current_decay,
-                    p.voltage_decay, p.threshold, int(store), int(last), as_warp(out), as_warp(voltage),
-                    as_warp(rates if last else none)], obs.device)
+                   [currents, bias, 2 if spec.split else 1, t_steps, p.current_decay,
+                    p.voltage_decay, p.threshold, int(store), int(last), out, voltage,
+                    rates if last else none], obs.device)
             if last:
                 action = _empty((batch, act_dim), obs)
                 launch(nk.decode_rates, (batch, act_dim),
-                       [as_warp(rates), as_warp(decoder_weight), as_warp(decoder_bias), int(spec.decoder_tanh),
-                        as_warp(action)], obs.device)
+                       [rates, decoder_weight, decoder_bias, int(spec.decoder_tanh),
+                        action], obs.device)
             layers.append(out)
             voltages.append(voltage)
         ctx.spec = spec
@@ -118,9 +118,9 @@ class _PopSANNetwork(torch.autograd.Function):
         width = params[2 * (n - 1)].shape[0]
         grad_currents = _empty((t_steps * batch, width), obs)
         launch(nk.lif_output_decode_backward, (batch, width),
-               [as_warp(grad_action), as_warp(action), int(spec.decoder_tanh), as_warp(decoder_weight),
-                as_warp(voltages[-1]), t_steps, p.current_decay, p.voltage_decay, p.threshold,
-                p.surrogate_half_width, as_warp(grad_currents)], obs.device)
+               [grad_action, action, int(spec.decoder_tanh), decoder_weight,
+                voltages[-1], t_steps, p.current_decay, p.voltage_decay, p.threshold,
+                p.surrogate_half_width, grad_currents], obs.device)
         need_encoder = any(needs[:3])
         carry = 0.0 if spec.bernoulli_seed is not None else 1.0 - spec.encoder_threshold
         grads_params: list[torch.Tensor | None] = [None] * (2 * n)
@@ -140,9 +140,9 @@ class _PopSANNetwork(torch.autograd.Function):
             if first_hidden:
                 grad_weighted = _empty((batch, grad_in.shape[1]), obs)
             launch(nk.lif_layer_backward, (batch, grad_in.shape[1]),
-                   [as_warp(grad_in), as_warp(voltages[index - 1]), t_steps, p.current_decay, p.voltage_decay,
-                    p.threshold, p.surrogate_half_width, carry, int(first_hidden), as_warp(grad_currents),
-                    as_warp(grad_weighted if first_hidden else none)], obs.device)
+                   [grad_in, voltages[index - 1], t_steps, p.current_decay, p.voltage_decay,
+                    p.threshold, p.surrogate_half_width, carry, int(first_hidden), grad_currents,
+                    grad_weighted if first_hidden else none], obs.device)
 
         grad_obs = grad_mean = grad_std = None
         if need_encoder and n == 1:  # no hidden layer: the output population feeds on the encoder directly
@@ -156,9 +156,9 @@ class _PopSANNetwork(torch.autograd.Function):
             grad_mean_terms = _empty((batch, obs_dim, pop), obs)
             grad_std_terms = torch.empty_like(grad_mean_terms)
             launch(ek.pop_encode_backward, (batch, obs_dim, pop),
-                   [as_warp(obs), as_warp(mean), as_warp(std), as_warp(stimulation),
-                    as_warp(grad_stimulation.view(1, batch, -1)), 1, 0.0, as_warp(grad_mean_terms),
-                    as_warp(grad_std_terms)], obs.device)
+                   [obs, mean, std, stimulation,
+                    grad_stimulation.view(1, batch, -1), 1, 0.0, grad_mean_terms,
+                    grad_std_terms], obs.device)
             grad_obs = -grad_mean_terms.sum(dim=2) if needs[0] else None
             grad_mean = grad_mean_terms.sum(dim=0) if needs[1] else None
             grad_std = grad_std_terms.sum(dim=0) if needs[2] else None

@@ -20,7 +20,7 @@ from __future__ import annotations
 import torch
 
 from . import shrinking_kernels as sk
-from .warp_interop import as_warp, launch
+from .warp_interop import launch
 
 
 def _check(spikes: torch.Tensor, weight: torch.Tensor) -> None:
@@ -43,9 +43,9 @@ class _TemporalShrink(torch.autograd.Function):
         pop_mean = torch.empty(batch, t_in, device=dev, dtype=spikes.dtype)
         alpha = torch.empty(batch, t_out, t_in, device=dev, dtype=spikes.dtype)
         mixed = torch.empty(t_out, batch, n, device=dev, dtype=spikes.dtype)
-        launch(sk.population_mean, (batch, t_in), [as_warp(spikes), as_warp(pop_mean)], dev)
-        launch(sk.shrink_softmax, (batch, t_out), [as_warp(weight), as_warp(pop_mean), as_warp(alpha)], dev)
-        launch(sk.shrink_mix_forward, (batch, n), [as_warp(spikes), as_warp(alpha), as_warp(mixed)], dev)
+        launch(sk.population_mean, (batch, t_in), [spikes, pop_mean], dev)
+        launch(sk.shrink_softmax, (batch, t_out), [weight, pop_mean, alpha], dev)
+        launch(sk.shrink_mix_forward, (batch, n), [spikes, alpha, mixed], dev)
         ctx.save_for_backward(spikes, weight, pop_mean, alpha)
         return mixed
 
@@ -60,12 +60,12 @@ class _TemporalShrink(torch.autograd.Function):
         grad_weight_terms = torch.empty_like(alpha)
         grad_pop_mean = torch.empty_like(pop_mean)
         grad_spikes = torch.empty_like(spikes)
-        launch(sk.shrink_alpha_grad, (batch, t_out, t_in), [as_warp(g), as_warp(spikes), as_warp(grad_alpha)], dev)
+        launch(sk.shrink_alpha_grad, (batch, t_out, t_in), [g, spikes, grad_alpha], dev)
         launch(sk.shrink_softmax_backward, batch,
-               [as_warp(weight), as_warp(pop_mean), as_warp(alpha), as_warp(grad_alpha),
-                as_warp(grad_weight_terms), as_warp(grad_pop_mean)], dev)
+               [weight, pop_mean, alpha, grad_alpha,
+                grad_weight_terms, grad_pop_mean], dev)
         launch(sk.shrink_spikes_backward, (batch, n),
-               [as_warp(g), as_warp(alpha), as_warp(grad_pop_mean), as_warp(grad_spikes)], dev)
+               [g, alpha, grad_pop_mean, grad_spikes], dev)
         grad_weight = grad_weight_terms.sum(dim=0) if ctx.needs_input_grad[1] else None
         return (grad_spikes if ctx.needs_input_grad[0] else None), grad_weight
 

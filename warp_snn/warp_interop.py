@@ -52,17 +52,44 @@ def as_warp(t: torch.Tensor):
 _launches: dict = {}
 
 
+def _slot_key(value):
+    """What a recorded argument slot holds: (shape, strides) for a tensor, the value for a scalar."""
+    return (value.shape, value.stride()) if isinstance(value, torch.Tensor) else value
+
+
 def launch(kernel, dim, inputs, device: torch.device) -> None:
-    """Launch `kernel`, replaying a recorded launch command when one exists for this kernel, shape and
-    device: only the argument slots are rewritten, which skips most of wp.launch's per-call Python work
-    (the eager SNN forward is bound by launch overhead at 4096 envs)."""
+    """Launch `kernel` on torch's current stream; `inputs` are float32 torch tensors (passed zero-copy) and
+    scalars, in the kernel's argument order.
+
+    The first launch of a (kernel, shape, device) records a launch command; later ones replay it and touch
+    only what changed: a tensor of the recorded shape and strides gets its data pointer written into the
+    recorded descriptor in place, a scalar is re-packed only when its value differs. That skips nearly all
+    of wp.launch's and wp.from_torch's per-call Python work, which bounds the eager SNN at 4096 envs.
+    """
     dim = dim if isinstance(dim, tuple) else (dim,)
     key = (kernel, dim, device)
-    cmd = _launches.get(key)
-    if cmd is None:
-        cmd = wp.launch(kernel, dim=dim, inputs=inputs, device=warp_device(device), record_cmd=True)
-        _launches[key] = cmd
-    else:
+    entry = _launches.get(key)
+    if entry is None:
         for index, value in enumerate(inputs):
-            cmd.set_param_at_index_from_ctype(index, value)
+            if isinstance(value, torch.Tensor) and value.dtype != torch.float32:
+                raise TypeError(f"{kernel.key}: argument {index} is {value.dtype}; the kernels take float32")
+        args = [as_warp(v) if isinstance(v, torch.Tensor) else v for v in inputs]
+        cmd = wp.launch(kernel, dim=dim, inputs=args, device=warp_device(device), record_cmd=True)
+        entry = _launches[key] = (cmd, [_slot_key(v) for v in inputs])
+    else:
+        cmd, recorded = entry
+        params = cmd.params
+        for index, value in enumerate(inputs):
+            if isinstance(value, torch.Tensor):
+                if value.dtype != torch.float32:
+                    raise TypeError(f"{kernel.key}: argument {index} is {value.dtype}; the kernels take float32")
+                slot = (value.shape, value.stride())
+                if slot == recorded[index]:
+                    params[index + 1].data = value.data_ptr()
+                else:
+                    cmd.set_param_at_index_from_ctype(index, as_warp(value))
+                    recorded[index] = slot
+            elif value != recorded[index]:
+                cmd.set_param_at_index_from_ctype(index, value)
+                recorded[index] = value
     cmd.launch(stream=warp_stream(device))
