@@ -10,6 +10,7 @@ import torch
 
 from . import encoder_kernels as ek
 from . import lif_kernels as lk
+from . import network_kernels as nk
 from .params import LIFParams
 from .warp_interop import launch
 
@@ -85,9 +86,11 @@ class _LIFMultistep(torch.autograd.Function):
         timesteps = voltage.shape[0]
         g = grad_spikes.contiguous().view(timesteps, -1)
         grad_input = torch.empty_like(g)
+        # (T, M) is the (T x B, N) row layout of the network's kernel with B = 1, N = M
+        unused = torch.empty(1, 1, device=g.device, dtype=g.dtype)
         inputs = [g, voltage, timesteps, p.current_decay, p.voltage_decay, p.threshold,
-                  p.surrogate_half_width, grad_input]
-        launch(lk.lif_multistep_backward, g.shape[1], inputs, g.device)
+                  p.surrogate_half_width, 0.0, 0, grad_input, unused]
+        launch(nk.lif_layer_backward, (1, g.shape[1]), inputs, g.device)
         return grad_input.view(ctx.shape), None
 
 

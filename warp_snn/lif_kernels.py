@@ -2,15 +2,15 @@
 
 The synaptic products W s_t + b of all T x B rows are computed beforehand in one matrix
 product; these kernels only run the per-neuron recurrence, one thread per (sample, neuron),
-looping over time in registers. The backward is the reverse-time scan of the same recurrence
-with the rectangular surrogate dO/dv = [|v - V_th| < half_width].
+looping over time in registers. Its backward is `network_kernels.lif_layer_backward` (the same
+memory layout with B = 1).
 """
 
 from __future__ import annotations
 
 import warp as wp
 
-from .network_kernels import lif_reverse_scan, lif_step
+from .network_kernels import lif_step
 
 
 @wp.kernel
@@ -37,24 +37,3 @@ def lif_multistep_forward(
         spikes[t, m] = state[2]
         if store_voltage != 0:
             voltage[t, m] = state[1]
-
-
-@wp.kernel
-def lif_multistep_backward(
-    grad_spikes: wp.array2d(dtype=float),
-    voltage: wp.array2d(dtype=float),
-    timesteps: int,
-    current_decay: float,
-    voltage_decay: float,
-    threshold: float,
-    half_width: float,
-    grad_input: wp.array2d(dtype=float),
-):
-    """Reverse scan; the reset factor (1 - o_{t-1}) is differentiated through the surrogate too."""
-    m = wp.tid()
-    g = wp.vec2(0.0, 0.0)
-    for i in range(timesteps):
-        t = timesteps - 1 - i
-        g = lif_reverse_scan(grad_spikes[t, m], voltage[t, m], threshold, half_width, voltage_decay,
-                             current_decay, g[0], g[1])
-        grad_input[t, m] = g[1]
