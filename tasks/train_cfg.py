@@ -48,7 +48,8 @@ class PolicyCfg:
     encoding: str = "deterministic"
     decoder_tanh: bool = False
     backend: str = "warp"
-    graph_inference: bool = False  # rollout inference of the (single-stage) PopSAN replayed from a CUDA graph
+    # rollout inference of the (single-stage) PopSAN replayed from a CUDA graph (CUDA, deterministic encoder)
+    graph_inference: bool = True
 
 
 @dataclass

@@ -12,7 +12,7 @@ export PYTHONPATH=/root/site:$PWD/tools/gpu_site:$PWD PYTHONUNBUFFERED=1 WARP_CA
 quiet() { grep --line-buffered -v "^Module \|^Warp \|^   "; }
 graph_flags() {  # the CUDA-graph options, if the PopSAN CUDA tests of the bench phase passed
   if grep -q " passed" /root/tests_popsan.txt 2>/dev/null && ! grep -q "failed" /root/tests_popsan.txt; then
-    echo "policy.graph_inference=true"
+    echo "policy.graph_inference=true"  # the default; spelled out so the logs say it
   fi
 }
 
