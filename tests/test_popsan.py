@@ -266,3 +266,18 @@ def test_training_after_an_inference_mode_rollout():
         model(rollout_obs)
     model(rollout_obs.clone()).sum().backward()  # rsl-rl's update reads observations stored in the rollout
     assert all(p.grad is not None for p in model.parameters())
+
+
+def test_backward_gets_no_zero_gradients_for_the_spike_outputs():
+    """The layer spikes are outputs of the network Function without gradients; autograd must not fill a
+    (T, B, N) zero tensor per layer for them (gigabytes per PPO minibatch on rough terrain)."""
+    from torch.profiler import profile
+
+    model = randomised_popsan(9, 4, (32, 16), 5, "cpu")
+    obs = torch.randn(33, 9)
+    model(obs).sum().backward()
+    with profile() as prof:
+        model(obs).sum().backward()
+    names = [e.name for e in prof.events()]
+    assert "_PopSANNetworkBackward" in names
+    assert "aten::zeros" not in names and "aten::zero_" not in names

@@ -34,10 +34,13 @@ class _PopEncode(torch.autograd.Function):
         ctx.save_for_backward(obs, mean, std, stimulation)
         ctx.timesteps = timesteps
         ctx.mark_non_differentiable(stimulation)
+        ctx.set_materialize_grads(False)  # no zero tensor for the stimulation's (never used) gradient
         return spikes, stimulation
 
     @staticmethod
     def backward(ctx, grad_spikes, _grad_stimulation):
+        if grad_spikes is None:
+            return None, None, None, None, None, None
         obs, mean, std, stimulation = ctx.saved_tensors
         batch, obs_dim = obs.shape
         pop = mean.shape[1]

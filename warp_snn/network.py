@@ -89,6 +89,9 @@ class _PopSANNetwork(torch.autograd.Function):
             voltages.append(voltage)
         ctx.spec = spec
         ctx.n_layers = n_layers
+        # the spike outputs never get gradients: without this autograd would hand backward a zero tensor of
+        # every layer's (T, B, N) spikes (gigabytes of memset per PPO minibatch on rough terrain)
+        ctx.set_materialize_grads(False)
         ctx.save_for_backward(obs, mean, std, stimulation, decoder_weight, rates, action, *layers, *voltages,
                               *layer_params, *(stacked if spec.split else ()))
         outputs = [l.view(t_steps, batch, -1) for l in layers]
@@ -98,6 +101,8 @@ class _PopSANNetwork(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad_action, *_grad_spikes):
         spec, n = ctx.spec, ctx.n_layers
+        if grad_action is None:  # the action was not used by the loss
+            return (None,) * (7 + 2 * n)
         p, t_steps = spec.lif, spec.timesteps
         saved = ctx.saved_tensors
         obs, mean, std, stimulation, decoder_weight, rates, action = saved[:7]
