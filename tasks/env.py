@@ -977,22 +977,16 @@ class LocomotionEnv:
             if getattr(self, "_heights_src", None) is not sampled:
                 self._heights_src, self._heights_wp = sampled, wp.from_torch(sampled)
             heights = self._heights_wp
+        # the robot state both observation layouts start from
+        state = [self.lin_vel_b, self.ang_vel_b, self.proj_gravity, self.base_pos, self.commands,
+                 self.state.joint_q, self.state.joint_qd, self._q_index, self._qd_index, info.coords_per_env,
+                 info.dofs_per_env]
         if o.layout == "pbrs_humanoid":
             wp.launch(
                 obs_mod.pbrs_observation_kernel,
                 dim=self.num_envs,
                 inputs=[
-                    self.lin_vel_b,
-                    self.ang_vel_b,
-                    self.proj_gravity,
-                    self.base_pos,
-                    self.commands,
-                    self.state.joint_q,
-                    self.state.joint_qd,
-                    self._q_index,
-                    self._qd_index,
-                    info.coords_per_env,
-                    info.dofs_per_env,
+                    *state,
                     self.episode_length,
                     self.dt,
                     o.gait_period,
@@ -1016,17 +1010,7 @@ class LocomotionEnv:
             obs_mod.observation_kernel,
             dim=self.num_envs,
             inputs=[
-                self.lin_vel_b,
-                self.ang_vel_b,
-                self.proj_gravity,
-                self.base_pos,
-                self.commands,
-                self.state.joint_q,
-                self.state.joint_qd,
-                self._q_index,
-                self._qd_index,
-                info.coords_per_env,
-                info.dofs_per_env,
+                *state,
                 self._default_pos,
                 self.actions,
                 heights,
