@@ -981,6 +981,10 @@ class LocomotionEnv:
         state = [self.lin_vel_b, self.ang_vel_b, self.proj_gravity, self.base_pos, self.commands,
                  self.state.joint_q, self.state.joint_qd, self._q_index, self._qd_index, info.coords_per_env,
                  info.dofs_per_env]
+        # and what both end with: clipping, the noisy policy copy and the critic's privileged terms
+        noise_and_privileged = [o.clip_observations, self._noise_vec, self._next_seed(self._S_NOISE), self.friction,
+                                self.added_mass, self.contact_sensor.total_force, self.contact_rows,
+                                self.n_term + self.n_pen, self.n_feet, int(o.privileged)]
         if o.layout == "pbrs_humanoid":
             wp.launch(
                 obs_mod.pbrs_observation_kernel,
@@ -992,16 +996,7 @@ class LocomotionEnv:
                     o.gait_period,
                     o.contact_schedule_eps,
                     o.base_z_scale,
-                    o.clip_observations,
-                    self._noise_vec,
-                    self._next_seed(self._S_NOISE),
-                    self.friction,
-                    self.added_mass,
-                    self.contact_sensor.total_force,
-                    self.contact_rows,
-                    self.n_term + self.n_pen,
-                    self.n_feet,
-                    int(o.privileged),
+                    *noise_and_privileged,
                 ],
                 outputs=[self._obs[self._obs_slot], self._critic[self._obs_slot]],
             )
@@ -1021,16 +1016,7 @@ class LocomotionEnv:
                 sc.dof_pos,
                 sc.dof_vel,
                 sc.height_measurements,
-                o.clip_observations,
-                self._noise_vec,
-                self._next_seed(self._S_NOISE),
-                self.friction,
-                self.added_mass,
-                self.contact_sensor.total_force,
-                self.contact_rows,
-                self.n_term + self.n_pen,
-                self.n_feet,
-                int(o.privileged),
+                *noise_and_privileged,
             ],
             outputs=[self._obs[self._obs_slot], self._critic[self._obs_slot]],
         )
