@@ -53,11 +53,7 @@ class LaunchRecorder:
         self.seen.setdefault((id(module), block_dim), (module, block_dim))
 
     def __enter__(self):
-        def launch(kernel, dim=0, inputs=(), outputs=(), *args, block_dim=256, **kwargs):
-            self._record(kernel, block_dim)
-            return _NoLaunch() if kwargs.get("record_cmd") else None
-
-        def launch_tiled(kernel, dim=0, inputs=(), outputs=(), *args, block_dim=256, **kwargs):
+        def launch(kernel, dim=0, inputs=(), outputs=(), *args, block_dim=256, **kwargs):  # both launch forms
             self._record(kernel, block_dim)
             return _NoLaunch() if kwargs.get("record_cmd") else None
 
@@ -70,7 +66,7 @@ class LaunchRecorder:
                     branch(**kwargs)
 
         self._saved = (wp.launch, wp.launch_tiled, wp.capture_while, wp.capture_if)
-        wp.launch, wp.launch_tiled, wp.capture_while, wp.capture_if = launch, launch_tiled, capture_while, capture_if
+        wp.launch, wp.launch_tiled, wp.capture_while, wp.capture_if = launch, launch, capture_while, capture_if
         return self
 
     def __exit__(self, *exc):
@@ -99,7 +95,8 @@ def main(argv: list[str]) -> int:
     print(f"# kernel cache: {wp.config.kernel_cache_dir}; arch sm_{arch}", flush=True)
     variants: dict[tuple[int, int], tuple[object, int]] = {}
     for name in STATIC_MODULES:
-        module = wp.get_module(importlib.import_module(name).__name__)
+        importlib.import_module(name)  # defines the module's kernels
+        module = wp.get_module(name)
         variants[(id(module), module.options["block_dim"])] = (module, module.options["block_dim"])
     for task in tasks_to_do:
         t0 = time.perf_counter()

@@ -98,12 +98,9 @@ class PopSAN(PopulationActorBase):
         per_layer = spiking_mlp_reference(spikes, self.synapses, self.lif)
         return [spikes, *per_layer]
 
-    def _graphable(self, obs: torch.Tensor) -> bool:
-        return (obs.is_cuda and self.backend == "warp" and self.encoding == "deterministic"
-                and not torch.cuda.is_current_stream_capturing())
-
     def _use_graph(self, obs: torch.Tensor) -> bool:
-        return self.graph_inference and not torch.is_grad_enabled() and self._graphable(obs)
+        return (self.graph_inference and obs.is_cuda and self.backend == "warp" and not torch.is_grad_enabled()
+                and self.encoding == "deterministic" and not torch.cuda.is_current_stream_capturing())
 
     def _graphed_forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Inference replayed from a CUDA graph captured once per batch size (the rollout's static loop).

@@ -96,11 +96,7 @@ class StackedSplit:
         if capturing or self._stacked is None or key != self._key:
             # a normal tensor even when filled during an inference-mode rollout: training saves it for backward
             with torch.inference_mode(False):
-                w = weight.detach().contiguous()
-                stacked = torch.empty((2 * w.shape[0], w.shape[1]), device=w.device, dtype=w.dtype)
-                n = w.shape[0]
-                torch.bitwise_and(w.view(torch.int32), _MASK, out=stacked[:n].view(torch.int32))
-                torch.sub(w, stacked[:n], out=stacked[n:])
+                stacked = torch.cat(split_tf32(weight.detach()))
             if capturing:
                 return stacked
             self._key, self._stacked = key, stacked

@@ -57,6 +57,11 @@ def _slot_key(value):
     return (value.shape, value.stride()) if isinstance(value, torch.Tensor) else value
 
 
+def _require_float32(kernel, index: int, value: torch.Tensor) -> None:
+    if value.dtype != torch.float32:
+        raise TypeError(f"{kernel.key}: argument {index} is {value.dtype}; the kernels take float32")
+
+
 def launch(kernel, dim, inputs, device: torch.device) -> None:
     """Launch `kernel` on torch's current stream; `inputs` are float32 torch tensors (passed zero-copy) and
     scalars, in the kernel's argument order.
@@ -71,8 +76,8 @@ def launch(kernel, dim, inputs, device: torch.device) -> None:
     entry = _launches.get(key)
     if entry is None:
         for index, value in enumerate(inputs):
-            if isinstance(value, torch.Tensor) and value.dtype != torch.float32:
-                raise TypeError(f"{kernel.key}: argument {index} is {value.dtype}; the kernels take float32")
+            if isinstance(value, torch.Tensor):
+                _require_float32(kernel, index, value)
         args = [as_warp(v) if isinstance(v, torch.Tensor) else v for v in inputs]
         cmd = wp.launch(kernel, dim=dim, inputs=args, device=warp_device(device), record_cmd=True)
         entry = _launches[key] = (cmd, [_slot_key(v) for v in inputs])
@@ -81,9 +86,8 @@ def launch(kernel, dim, inputs, device: torch.device) -> None:
         params = cmd.params
         for index, value in enumerate(inputs):
             if isinstance(value, torch.Tensor):
-                if value.dtype != torch.float32:
-                    raise TypeError(f"{kernel.key}: argument {index} is {value.dtype}; the kernels take float32")
-                slot = (value.shape, value.stride())
+                _require_float32(kernel, index, value)
+                slot = _slot_key(value)
                 if slot == recorded[index]:
                     params[index + 1].data = value.data_ptr()
                 else:
