@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import contextlib
 import math
 import os
+import signal
 import sys
+import threading
 import time
 
 import torch
@@ -172,6 +175,35 @@ class Trainer:
             os.makedirs(log_dir, exist_ok=True)
             self.writer = SummaryWriter(log_dir=log_dir, flush_secs=10)
         self.last_checkpoint: str | None = None
+        self.stop_requested = False
+
+    def request_stop(self, *_) -> None:
+        """Finish the current iteration, write a checkpoint and return from `learn` (a signal handler)."""
+        self.stop_requested = True
+
+    @contextlib.contextmanager
+    def stop_on_signals(self, signals=(signal.SIGTERM, signal.SIGINT)):
+        """SIGTERM (`timeout`, a cluster's pre-emption) or a first Ctrl-C stop after the running iteration
+        with a checkpoint, instead of losing up to `save_interval` iterations; a second Ctrl-C interrupts."""
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        previous = {sig: signal.getsignal(sig) for sig in signals}
+
+        def handler(sig, frame):
+            if self.stop_requested and sig == signal.SIGINT:
+                raise KeyboardInterrupt
+            print(f"{signal.Signals(sig).name}: stopping after iteration {self.iteration + 1}", file=sys.stderr,
+                  flush=True)
+            self.request_stop()
+
+        for sig in signals:
+            signal.signal(sig, handler)
+        try:
+            yield
+        finally:
+            for sig, old in previous.items():
+                signal.signal(sig, old)
 
     @property
     def actor(self):
@@ -220,8 +252,11 @@ class Trainer:
             self.last_learn_time = t2 - t1
             self._log(losses, stats, t1 - t0, t2 - t1, steps, start_it, total, wall_start)
             stats.reset_window()
-            if self.log_dir is not None and (self.iteration % self.train.save_interval == 0 or self.iteration == total):
+            last = self.iteration == total or self.stop_requested
+            if self.log_dir is not None and (self.iteration % self.train.save_interval == 0 or last):
                 self.save()
+            if self.stop_requested:
+                break
         if self.writer is not None:
             self.writer.flush()
 

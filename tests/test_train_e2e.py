@@ -47,6 +47,29 @@ def test_resume_continues_the_same_run(run_dir, tmp_path):
     assert changed, "the resumed iteration did not update the actor"
 
 
+def test_sigterm_stops_after_the_running_iteration_with_a_checkpoint(tmp_path, monkeypatch, capsys):
+    import signal
+
+    from tasks.env import LocomotionEnv
+
+    step, calls = LocomotionEnv.step, []
+
+    def step_then_terminate(self, actions):  # SIGTERM arrives in the first iteration's rollout
+        calls.append(1)
+        if len(calls) == 2:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return step(self, actions)
+
+    monkeypatch.setattr(LocomotionEnv, "step", step_then_terminate)
+    argv = [*SMALL, "max_iterations=50", "save_interval=50", f"log_root={tmp_path}", "run_name=term"]
+    assert load_tool("train").main(argv) == 0
+    (run,) = glob.glob(os.path.join(tmp_path, "a1_flat", "*term"))
+    assert [n for n in os.listdir(run) if n.endswith(".pt")] == ["model_1.pt"]
+    assert "stopped by signal: 1 iterations" in capsys.readouterr().out
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler is gone again
+    assert len(calls) == 4  # the iteration ran to its end (4 steps per env), no further
+
+
 def test_truncated_checkpoint_is_refused_and_previous_kept(run_dir, tmp_path, capsys):
     copy = str(tmp_path / "run")
     shutil.copytree(run_dir, copy)

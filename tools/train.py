@@ -4,7 +4,8 @@ Every argument is `key=value` (OmegaConf syntax): training keys (task, num_envs,
 max_iterations, device, policy_hz, run_name, resume, save_interval, ppo.*, policy.*) and any dotted key
 of the task config (rewards.torques=-2e-4, commands.ranges.lin_vel_x=[0,1], ...). `--help` lists all
 keys with their defaults. `resume=<run dir or checkpoint>` continues a run with its saved config
-(only max_iterations and device may change).
+(only max_iterations and device may change). SIGTERM or Ctrl-C stops after the running iteration with a
+checkpoint (a second Ctrl-C interrupts at once).
 """
 
 from __future__ import annotations
@@ -52,9 +53,11 @@ def main(argv: list[str]) -> int:
     env = LocomotionEnv(task, device=train.device)
     trainer = Trainer(train, task, env, log_dir, resume_payload=payload, multi_gpu=rank)
     print(f"task {train.task}: {env.num_envs} envs on {train.device}, actor {train.actor}, log dir {log_dir}")
-    trainer.learn()
+    with trainer.stop_on_signals():
+        trainer.learn()
     if trainer.rank == 0:
-        print(f"done: {trainer.iteration} iterations; checkpoint {trainer.last_checkpoint}")
+        how = "stopped by signal" if trainer.stop_requested else "done"
+        print(f"{how}: {trainer.iteration} iterations; checkpoint {trainer.last_checkpoint}")
     if rank is not None:
         import torch.distributed as dist  # noqa: PLC0415
 

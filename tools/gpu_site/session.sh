@@ -1,47 +1,70 @@
 #!/usr/bin/env bash
-# One GPU-machine session after staging (docs/gpu_session.md): CUDA tests, benchmarks, then trainings
-# side by side until the time is up. Writes logs and the last checkpoint of each run under $OUT.
-# Usage: bash tools/gpu_site/session.sh bench            (tests + benchmarks, ~2 min)
-#        bash tools/gpu_site/session.sh train <seconds>  (the trainings; graph flags if bench's tests passed)
-#        bash tools/gpu_site/session.sh all <seconds>    (both in one call: no idle gap for the pool to reclaim)
+# One GPU-machine call after staging (docs/gpu_session.md): CUDA tests, benchmarks, then trainings side by
+# side until the time is up. Writes logs and the last checkpoint of each run flat under $OUT.
+# Usage: bash tools/gpu_site/session.sh bench             (CUDA tests + SNN, train and env benchmarks)
+#        bash tools/gpu_site/session.sh train <seconds>   (the trainings of RUNS below, resumed where they stand)
+#        bash tools/gpu_site/session.sh all <seconds>     (both in one call, the trainings ending <seconds> after
+#                                                          the call's start: no idle gap for the pool to reclaim)
+#        bash tools/gpu_site/session.sh extra             (train benchmark at 16384 envs, env of the other robots)
+# A training goes on from, in this order: its run folder under /root/runs (an earlier call on this machine),
+# or a checkpoint carried in .devwheels/ckpt/<task>__<stamp>_<run>__model_N.pt (one that came back in $OUT).
 set -u
 PHASE=${1:-bench}
 TRAIN_S=${2:-400}
 test -f /root/site/.ready || { echo "GPU machine is fresh: stage again"; exit 3; }
 export PYTHONPATH=/root/site:$PWD/tools/gpu_site:$PWD PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/root/wcache
 quiet() { grep --line-buffered -v "^Module \|^Warp \|^   "; }
-graph_flags() {  # the CUDA-graph options, if the PopSAN CUDA tests of the bench phase passed
-  if grep -q " passed" /root/tests_popsan.txt 2>/dev/null && ! grep -q "failed" /root/tests_popsan.txt; then
-    echo "policy.graph_inference=true"  # the default; spelled out so the logs say it
-  fi
-}
+R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so it is copied flat below
+
+# name | task | extra arguments (max_iterations is each acceptance point)
+RUNS="a1_flat_popsan|a1_flat|actor=popsan max_iterations=500
+a1_flat_mlp|a1_flat|actor=mlp max_iterations=500
+a1_rough_popsan|a1|actor=popsan max_iterations=1500
+humanoid_popsan|humanoid|max_iterations=1500
+a1_flat_shrink_t1|a1_flat|actor=popsan stages=3 final_timesteps=1 max_iterations=1500"
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
-timeout 120 python -m pytest -q tests/test_popsan.py 2>&1 | tail -3 | tee $OUT/tests_popsan.txt
-cp $OUT/tests_popsan.txt /root/tests_popsan.txt
-G=$(graph_flags); echo "graph flags: ${G:-none}"
-timeout 60 python tools/profile.py snn batch=4096,32768 timesteps=5 reps=20 2>&1 | quiet > $OUT/snn.txt
-tail -4 $OUT/snn.txt
-timeout 150 python tools/profile.py train task=a1 num_envs=4096 iterations=5 $G 2>&1 | quiet > $OUT/train_a1.txt
-grep -v "^ " $OUT/train_a1.txt | tail -12
-[ "$PHASE" = bench ] && exit 0
+  timeout 300 python -m pytest -q -x tests -k "cuda or tf32 or mismatched" 2>&1 | tail -5 | tee $OUT/tests_cuda.txt
+  timeout 60 python tools/profile.py snn batch=4096,32768 timesteps=5 reps=20 2>&1 | quiet > $OUT/snn.txt
+  tail -6 $OUT/snn.txt
+  timeout 150 python tools/profile.py train task=a1 num_envs=4096 iterations=5 2>&1 | quiet > $OUT/train_a1.txt
+  grep -v "^ " $OUT/train_a1.txt | tail -12
+  timeout 90 python tools/profile.py env task=a1 num_envs=4096 2>&1 | quiet > $OUT/env_a1.txt
+  tail -12 $OUT/env_a1.txt
 fi
 
-G=$(graph_flags); echo "graph flags: ${G:-none}"
+if [ "$PHASE" = extra ]; then
+  timeout 200 python tools/profile.py train task=a1 num_envs=16384 iterations=3 2>&1 | quiet > $OUT/train_a1_16384.txt
+  grep -v "^ " $OUT/train_a1_16384.txt | tail -12
+  for t in anymal_c cassie humanoid; do
+    timeout 90 python tools/profile.py env task=$t num_envs=4096 2>&1 | quiet > $OUT/env_$t.txt
+    tail -8 $OUT/env_$t.txt
+  done
+fi
 
-R=/root/runs  # outside $OUT: what comes back must lie at most a folder or two deep, so it is copied flat below
-timeout $TRAIN_S python tools/train.py task=a1_flat num_envs=4096 actor=popsan max_iterations=500 save_interval=50 \
-  run_name=popsan log_root=$R $G > $OUT/a1_flat_popsan.log 2>&1 &
-timeout $TRAIN_S python tools/train.py task=a1_flat num_envs=4096 actor=mlp max_iterations=500 save_interval=50 \
-  run_name=mlp log_root=$R > $OUT/a1_flat_mlp.log 2>&1 &
-timeout $TRAIN_S python tools/train.py task=humanoid num_envs=4096 max_iterations=1500 save_interval=50 \
-  run_name=popsan log_root=$R $G > $OUT/humanoid_popsan.log 2>&1 &
-wait
-for d in $R/*/*; do  # the last checkpoint and the TensorBoard events of each run, as <task>__<run>__<file>
-  name=$(basename $(dirname $d))__$(basename $d)
-  last=$(ls $d/model_*.pt 2>/dev/null | sort -V | tail -1)
-  [ -n "$last" ] && cp $last $OUT/${name}__$(basename $last)
-  for e in $d/events.out.tfevents*; do [ -f "$e" ] && cp $e $OUT/${name}__tfevents; done
-done
-ls -la $OUT
-for f in $OUT/*.log; do echo "== $f"; tail -c 400 $f | tr '\r' '\n' | tail -4; done
+if [ "$PHASE" = train ] || [ "$PHASE" = all ]; then
+  [ "$PHASE" = all ] && TRAIN_S=$((TRAIN_S - SECONDS))
+  [ $TRAIN_S -gt 60 ] || { echo "no time left for training ($TRAIN_S s)"; exit 0; }
+  # checkpoints carried back in: each becomes a run folder to resume
+  for f in .devwheels/ckpt/*__model_*.pt; do
+    [ -f "$f" ] || continue
+    b=$(basename $f); task=${b%%__*}; rest=${b#*__}; run=${rest%%__*}
+    [ -d $R/$task/$run ] || { mkdir -p $R/$task/$run && cp $f $R/$task/$run/${rest#*__}; }
+  done
+  while IFS='|' read -r name task args; do
+    dir=$(ls -d $R/$task/*_$name 2>/dev/null | tail -1)
+    if [ -n "$dir" ]; then what="resume=$dir $(echo $args | grep -o 'max_iterations=[0-9]*')"
+    else what="task=$task num_envs=4096 save_interval=25 run_name=$name log_root=$R $args"; fi
+    echo "$name: $what"
+    OMP_NUM_THREADS=2 timeout -k 30 $TRAIN_S python tools/train.py $what >> $OUT/$name.log 2>&1 &
+  done <<< "$RUNS"
+  wait
+  for d in $R/*/*; do  # the last checkpoint and the TensorBoard events of each run, as <task>__<run>__<file>
+    name=$(basename $(dirname $d))__$(basename $d)
+    last=$(ls $d/model_*.pt 2>/dev/null | sort -V | tail -1)
+    [ -n "$last" ] && cp $last $OUT/${name}__$(basename $last)
+    for e in $d/events.out.tfevents*; do [ -f "$e" ] && cp $e $OUT/${name}__$(basename $e); done
+  done
+  ls -la $OUT
+  for f in $OUT/*.log; do echo "== $f"; tail -c 600 $f | tr '\r' '\n' | grep -v "^$" | tail -3; done
+fi
