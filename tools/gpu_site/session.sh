@@ -24,13 +24,13 @@ humanoid_popsan|humanoid|max_iterations=1500
 a1_flat_shrink_t1|a1_flat|actor=popsan stages=3 final_timesteps=1 max_iterations=1500"
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
-  timeout 300 python -m pytest -q -x tests -k "cuda or tf32 or mismatched" 2>&1 | tail -5 | tee $OUT/tests_cuda.txt
   timeout 60 python tools/profile.py snn batch=4096,32768 timesteps=5 reps=20 2>&1 | quiet > $OUT/snn.txt
   tail -6 $OUT/snn.txt
   timeout 150 python tools/profile.py train task=a1 num_envs=4096 iterations=5 2>&1 | quiet > $OUT/train_a1.txt
   grep -v "^ " $OUT/train_a1.txt | tail -12
   timeout 90 python tools/profile.py env task=a1 num_envs=4096 2>&1 | quiet > $OUT/env_a1.txt
   tail -12 $OUT/env_a1.txt
+  timeout 240 python -m pytest -q tests -k "cuda or tf32 or mismatched" 2>&1 | tail -8 | tee $OUT/tests_cuda.txt
 fi
 
 if [ "$PHASE" = extra ]; then
