@@ -4,7 +4,8 @@ Measures, in one run and on one model:
   env   - `env.step(random actions)`: policy steps/s x num_envs (env steps/s);
   raw   - the same solver stepping the same state `decimation` times per policy step, nothing else
           (no PD kernel, no contact export, no observations/rewards/resets), as a CUDA graph on the GPU,
-          from the state the env run left, with its last joint torques held;
+          from the state the env run left: once replaying the env's own PD torques of 8 random-action
+          steps, one set per policy step (the fair baseline), once with the last torques held;
   split - per-phase times from a second, synchronised pass (env.profile = True).
 Other key=value pairs are task overrides (dotted keys, e.g. rewards.torques=-2e-4).
 """
@@ -49,23 +50,42 @@ def _time(fn, steps: int, device) -> float:
     return time.perf_counter() - t0
 
 
-def raw_physics_stepper(env):
-    """A callable doing `decimation` bare solver steps on the env's model/state (a CUDA graph on GPU)."""
+def raw_physics_stepper(env, torque_pool=None):
+    """A callable doing `decimation` bare solver steps on the env's model/state (a CUDA graph on GPU).
+
+    With `torque_pool` (joint_f arrays), each call first loads the next one into the control, so the
+    torques change every policy step as they do in the env; without it the last torques are held."""
     solver, state, control, dt, dec = env.solver, env.state, env.control, env.sim_dt, env.decimation
 
-    def substeps():
+    def substeps(torques=None):
+        if torques is not None:
+            wp.copy(control.joint_f, torques)
         for _ in range(dec):
             solver.step(state, state, control, None, dt)
 
+    pool = list(torque_pool) if torque_pool else [None]
     dev = env.wp_device
+    k = [0]
     if dev.is_cuda and dev.is_mempool_enabled and env.cfg.sim.use_cuda_graph:
+        graphs = []
         with wp.ScopedDevice(dev):
-            substeps()
-            with wp.ScopedCapture(device=dev) as cap:
-                substeps()
-        graph = cap.graph
-        return lambda: wp.capture_launch(graph)
-    return substeps
+            for torques in pool:
+                substeps(torques)
+                with wp.ScopedCapture(device=dev) as cap:
+                    substeps(torques)
+                graphs.append(cap.graph)
+
+        def replay():
+            wp.capture_launch(graphs[k[0] % len(graphs)])
+            k[0] += 1
+
+        return replay
+
+    def run():
+        substeps(pool[k[0] % len(pool)])
+        k[0] += 1
+
+    return run
 
 
 def main(argv: list[str]) -> int:
@@ -90,12 +110,22 @@ def main(argv: list[str]) -> int:
     print(f"# {warmup} warm-up steps took {time.perf_counter() - t1:.1f} s", flush=True)
     env_s = _time(env_step, steps, dev)
 
-    # raw stepping goes on from the state the env reached, with the joint torques of its last PD substep
-    # held (a robot dropped with zero torques piles every foot and leg onto the ground: a harder contact
-    # problem than the env's, which made an earlier raw figure slower than the env itself)
-    raw = raw_physics_stepper(env)
-    _time(raw, warmup, dev)
-    raw_s = _time(raw, steps, dev)
+    # the env's own PD torques of 8 random-action steps, replayed one per policy step by the raw run
+    torque_pool = []
+    for _ in range(8):
+        env_step()
+        torque_pool.append(wp.clone(env.control.joint_f))
+
+    # raw stepping goes on from the state the env reached (a robot dropped with zero torques piles every
+    # foot and leg onto the ground: a harder contact problem than the env's). Two baselines: torques
+    # that change every policy step like the env's (the fair one), and the last torques held, an easier
+    # problem for the solver (the robots settle, its iterations stop early)
+    raw_rows = []
+    for label, torques in (("raw physics (env torques replayed)", torque_pool), ("raw physics (torques held)", None)):
+        raw = raw_physics_stepper(env, torques)
+        _time(raw, warmup, dev)
+        raw_rows.append((label, _time(raw, steps, dev)))
+    raw_s = raw_rows[0][1]
     env.reset()
 
     env.profile = True
@@ -115,8 +145,10 @@ def main(argv: list[str]) -> int:
     )
     print(f"{'what':<34}{'ms/step':>10}{'env steps/s':>16}")
     print(f"{'env.step (random actions)':<34}{1e3 * env_s / steps:>10.3f}{n * steps / env_s:>16,.0f}")
-    print(f"{'raw physics (same solver, state)':<34}{1e3 * raw_s / steps:>10.3f}{n * steps / raw_s:>16,.0f}")
-    print(f"env / raw physics time: {env_s / raw_s:.2f}x (target <= 1.3x)")
+    for label, seconds in raw_rows:
+        print(f"{label:<34}{1e3 * seconds / steps:>10.3f}{n * steps / seconds:>16,.0f}")
+    print(f"env / raw physics (env torques replayed) time: {env_s / raw_s:.2f}x (target <= 1.3x); "
+          f"/ torques held: {env_s / raw_rows[1][1]:.2f}x")
     print(f"split (synchronised pass, {prof_steps} steps, total {1e3 * split_total / prof_steps:.3f} ms/step):")
     for key, value in env.timers.items():
         share = 100.0 * value / split_total if split_total > 0 else 0.0

@@ -17,7 +17,7 @@ from omegaconf.errors import OmegaConfBaseException
 from . import registry
 from .registry import valid_keys
 from .config import LocomotionCfg, resolve_timing, validate
-from .train_cfg import ACTORS, TrainCfg
+from .train_cfg import ACTORS, POPSAN_PPO_DEFAULTS, TrainCfg
 
 
 class ConfigError(ValueError):
@@ -67,8 +67,10 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
     if unknown:
         raise ConfigError(f"unknown key {unknown[0]!r}{_closest(unknown[0], train_keys + task_keys)}")
     task_name = train_part.get("task", TrainCfg.task)
-    defaults = OmegaConf.to_container(OmegaConf.from_dotlist(
-        [f"{k}={v}" for k, v in registry.train_defaults(str(task_name)).items()]))
+    task_defaults = registry.train_defaults(str(task_name))
+    if train_part.get("actor", task_defaults.get("actor", TrainCfg.actor)) == "popsan":
+        task_defaults.update(POPSAN_PPO_DEFAULTS)
+    defaults = OmegaConf.to_container(OmegaConf.from_dotlist([f"{k}={v}" for k, v in task_defaults.items()]))
     train: TrainCfg = _merge(TrainCfg(), OmegaConf.merge(defaults, train_part), "training", train_keys)
     if train.actor not in ACTORS:
         raise ConfigError(f"actor must be one of {ACTORS}, got {train.actor!r}")
@@ -110,7 +112,8 @@ def describe_keys() -> str:
     """`--help` text: every key with its default."""
     train = OmegaConf.to_yaml(OmegaConf.structured(TrainCfg()))
     task = OmegaConf.to_yaml(OmegaConf.structured(registry.get_cfg(TrainCfg().task)))
-    return (f"Training keys (defaults):\n{train}\nTask keys (defaults of task={TrainCfg().task}; "
+    popsan = ", ".join(f"{k}={v}" for k, v in POPSAN_PPO_DEFAULTS.items())
+    return (f"Training keys (defaults; with actor=popsan also {popsan} unless given):\n{train}\nTask keys (defaults of task={TrainCfg().task}; "
             f"registered tasks: {', '.join(registry.list())}):\n{task}")
 
 

@@ -31,7 +31,7 @@ class SimCfg:
     backend: str = "auto"
     use_cuda_graph: bool = True
     nconmax: int = 64  # contact slots per env (MuJoCo Warp narrow phase); ~6 used standing
-    njmax: int | None = None  # constraint rows per env; None lets Newton size it
+    njmax: int | None = None  # constraint rows per env; None: every contact slot + a limit per dof
     iterations: int | None = None  # solver iterations (None: MuJoCo default)
     ls_iterations: int | None = None
     cone: str = "pyramidal"

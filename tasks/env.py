@@ -296,6 +296,15 @@ def _seed_mix(seed: int, stream: int, counter: int) -> int:
     return (seed * 1_000_003 + stream * 7_919 + counter * 104_729) & 0x7FFFFFFF
 
 
+def constraint_rows(cone: str, nconmax: int, dofs: int, condim: int = 3) -> int:
+    """Constraint rows per env that hold every contact slot and a limit on every joint.
+
+    MuJoCo Warp's own guess without a heightfield is 64 rows, 16 pyramidal contacts: a humanoid's two
+    box feet and a joint limit overflow it, and the dropped rows let bodies sink into the ground."""
+    per_contact = condim if cone == "elliptic" else 2 * (condim - 1)
+    return per_contact * nconmax + dofs
+
+
 class LocomotionEnv:
     """Vectorised locomotion task; implements rsl_rl.env.VecEnv (duck-typed, see `tasks/__init__.py`)."""
 
@@ -448,8 +457,8 @@ class LocomotionEnv:
             nconmax=sim.nconmax * (1 if separate else n),
             cone=sim.cone,
         )
-        if sim.njmax is not None:
-            kwargs["njmax"] = sim.njmax * (1 if separate else n)
+        njmax = sim.njmax if sim.njmax is not None else constraint_rows(sim.cone, sim.nconmax, model.joint_dof_count // n)
+        kwargs["njmax"] = njmax * (1 if separate else n)
         if sim.iterations is not None:
             kwargs["iterations"] = sim.iterations
         if sim.ls_iterations is not None:

@@ -12,6 +12,14 @@ from dataclasses import dataclass, field
 
 ACTORS = ("popsan", "mlp")
 
+# PPO defaults of the spiking actors, over legged_gym's (and a task's) when actor=popsan and the command line
+# does not set them. A PopSAN's action mean moves in jumps (a neuron crossing its threshold changes a rate by
+# 1/T), so one Adam step of 1e-5 already gives a minibatch KL of ~0.01-0.04 (docs/benchmarks.md): the adaptive
+# rule (desired_kl 0.01) then pins the rate at rsl-rl's floor of 1e-5, where the PopSAN barely learns, and a
+# multi-stage network whose T = 1 output hardly fires at first sees so little KL that the rate climbs to the
+# 1e-2 cap and its last layers die. A fixed rate avoids both; `ppo.schedule=adaptive` restores legged_gym's.
+POPSAN_PPO_DEFAULTS = {"ppo.schedule": "fixed", "ppo.learning_rate": 3e-4}
+
 
 def stage_timesteps(stages: int, final_timesteps: int) -> tuple[int, ...]:
     """T per stage, decreasing by one per stage to `final_timesteps` (the paper's schedule)."""
@@ -70,6 +78,9 @@ class TrainCfg:
     resume: str | None = None  # a run directory (or a checkpoint file) to continue
     log_root: str = "runs"
     save_interval: int = 50  # iterations between checkpoints (a killed run loses at most this many)
+    # start (and resume) with episode lengths spread over [0, max): time-outs, and the resets they bring,
+    # then come a few per step instead of all envs at once every episode length (legged_gym's default)
+    init_at_random_ep_len: bool = True
     multi_gpu: bool = False
     ppo: PPOCfg = field(default_factory=PPOCfg)
     policy: PolicyCfg = field(default_factory=PolicyCfg)

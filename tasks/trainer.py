@@ -230,6 +230,8 @@ class Trainer:
         total = self.train.max_iterations if max_iterations is None else max_iterations
         steps = self.rsl_cfg["num_steps_per_env"]
         env = self.env
+        if self.train.init_at_random_ep_len:
+            env.episode_length_buf = torch.randint_like(env.episode_length_buf, high=int(env.max_episode_length))
         obs = env.get_observations().to(self.device)
         self.alg.train_mode()
         stats = EpisodeStats(env.num_envs, self.device)

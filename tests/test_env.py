@@ -1,6 +1,7 @@
 """LocomotionEnv on the CPU (C MuJoCo backend, a few envs): layout, physics, rewards, resets, rsl-rl."""
 
 import math
+import re
 import warnings
 
 import numpy as np
@@ -465,3 +466,29 @@ def test_cuda_step_is_graphed_and_never_synchronises(task):
     if task == "a1_flat":
         z = e.base_pos_t[:, 2]
         assert not done.any() and ((z > 0.19) & (z < 0.32)).all(), (z.min(), z.max())
+
+
+@pytest.mark.parametrize("task", ["humanoid", "a1"])
+def test_mujoco_warp_has_a_constraint_row_for_every_contact_slot(task):
+    """MuJoCo Warp's default (64 rows without a heightfield) overflowed for the humanoid on the GPU."""
+    from tasks.env import constraint_rows
+    from tasks.precompile import LaunchRecorder
+
+    over = {"terrain.num_rows": 2, "terrain.num_cols": 2, "terrain.max_init_terrain_level": 1} if task == "a1" else {}
+    with LaunchRecorder():  # the MuJoCo Warp set-up without running its kernels on the CPU
+        e = tasks.make(task, num_envs=2, device="cpu", **{"sim.backend": "warp"}, **over)
+    m, cfg = e.solver.mj_model, e.cfg.sim
+    assert int(m.geom_condim.max()) == 3 and cfg.cone == "pyramidal"
+    assert e.solver.mjw_data.njmax == constraint_rows("pyramidal", cfg.nconmax, m.nv) == 4 * cfg.nconmax + m.nv
+    assert constraint_rows("elliptic", 10, 6) == 36
+
+
+def test_env_benchmark_prints_both_raw_baselines(capsys):
+    from tasks import benchmark
+
+    assert benchmark.main(["task=a1_flat", "num_envs=4", "steps=3", "warmup=1", "device=cpu"]) == 0
+    out = capsys.readouterr().out
+    assert "raw physics (env torques replayed)" in out and "raw physics (torques held)" in out
+    (line,) = [row for row in out.splitlines() if row.startswith("env / raw physics")]
+    ratios = [float(x) for x in re.findall(r":\s*([0-9.]+)x", line)]
+    assert len(ratios) == 2 and all(r > 0 for r in ratios)

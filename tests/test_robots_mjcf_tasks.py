@@ -41,6 +41,9 @@ def test_stands_two_seconds_with_zero_actions(task, robot, obs, actions, dt, dec
 def test_humanoid_training_defaults():
     from tasks.cli import parse_train_args
 
-    train, task = parse_train_args(["task=humanoid", "device=cpu"])
+    train, task = parse_train_args(["task=humanoid", "device=cpu", "actor=mlp"])
     assert train.policy.actor_hidden_dims == [256, 256, 256] and train.ppo.learning_rate == 1e-5
+    assert train.ppo.schedule == "adaptive"
+    train, _ = parse_train_args(["task=humanoid", "device=cpu"])  # the PopSAN's fixed rate goes over the task's
+    assert train.ppo.schedule == "fixed" and train.ppo.learning_rate == 3e-4
     assert task.sim.dt == pytest.approx(0.001) and task.sim.decimation == 10

@@ -70,6 +70,22 @@ def test_sigterm_stops_after_the_running_iteration_with_a_checkpoint(tmp_path, m
     assert len(calls) == 4  # the iteration ran to its end (4 steps per env), no further
 
 
+def test_training_starts_from_spread_episode_lengths(tmp_path, monkeypatch):
+    from tasks.env import LocomotionEnv
+
+    step, first = LocomotionEnv.step, []
+
+    def record_first(self, actions):
+        if not first:
+            first.append((self.episode_length_buf.clone(), self.max_episode_length))
+        return step(self, actions)
+
+    monkeypatch.setattr(LocomotionEnv, "step", record_first)
+    assert load_tool("train").main([*SMALL, "max_iterations=1", f"log_root={tmp_path}"]) == 0
+    lengths, longest = first[0]
+    assert len(set(lengths.tolist())) > 1 and 0 <= int(lengths.min()) and int(lengths.max()) < longest
+
+
 def test_truncated_checkpoint_is_refused_and_previous_kept(run_dir, tmp_path, capsys):
     copy = str(tmp_path / "run")
     shutil.copytree(run_dir, copy)
@@ -127,6 +143,29 @@ def test_multistage_training_with_auxiliary_heads(tmp_path):
     assert payload["config"]["train"]["stages"] == 3
     assert any(k.startswith("mlp.shrink_weights") for k in payload["actor_state_dict"])
     assert any(k.startswith("mlp.aux_synapses") for k in payload["actor_state_dict"])
+
+
+def test_popsan_trains_at_a_fixed_rate_unless_told_otherwise():
+    from tasks.cli import describe_keys, parse_train_args
+
+    train, _ = parse_train_args(["task=a1_flat", "device=cpu"])
+    assert (train.actor, train.ppo.schedule, train.ppo.learning_rate) == ("popsan", "fixed", 3e-4)
+    train, _ = parse_train_args(["task=a1_flat", "device=cpu", "actor=mlp"])  # legged_gym's PPO for the ANN
+    assert (train.ppo.schedule, train.ppo.learning_rate, train.ppo.desired_kl) == ("adaptive", 1e-3, 0.01)
+    train, _ = parse_train_args(["task=a1", "device=cpu", "ppo.schedule=adaptive", "ppo.learning_rate=1e-3"])
+    assert (train.ppo.schedule, train.ppo.learning_rate) == ("adaptive", 1e-3)
+    train, _ = parse_train_args(["task=a1", "device=cpu", "stages=3"])
+    assert train.ppo.schedule == "fixed"
+    assert "ppo.schedule=fixed" in describe_keys()
+
+
+def test_kl_probe_reports_zero_kl_at_rate_zero(run_dir, capsys):
+    assert load_tool("profile").main(["kl", f"checkpoint={run_dir}", "num_envs=8", "settle=3", "lrs=0,1e-3"]) == 0
+    rows = {line.split()[1]: [float(x) for x in line.split("KL ")[1].split("(")[0].split()]
+            for line in capsys.readouterr().out.splitlines() if line.startswith("lr ")}
+    assert set(rows) == {"0", "0.001"} and len(rows["0"]) == 5 * 4  # 5 epochs x 4 minibatches
+    assert all(k == 0.0 for k in rows["0"])  # the update's forward equals the rollout's
+    assert max(rows["0.001"]) > 0.0
 
 
 def test_stage_schedule_decreases_by_one():

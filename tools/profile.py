@@ -1,4 +1,4 @@
-"""Benchmarks: `python tools/profile.py snn|terrain|env|train [key=value ...]`.
+"""Benchmarks: `python tools/profile.py snn|terrain|env|train|kl [key=value ...]`.
 
 Each subcommand lives beside the code it measures (`<package>/benchmark.py`, function `main(argv)`),
 so this tool only dispatches. Results print as a table with the device name; record them in
@@ -17,6 +17,7 @@ SUBCOMMANDS = {
     "terrain": "warp_terrain.benchmark",
     "env": "tasks.benchmark",
     "train": "tasks.train_benchmark",
+    "kl": "tasks.kl_probe",
 }
 
 

@@ -16,12 +16,14 @@ export PYTHONPATH=/root/site:$PWD/tools/gpu_site:$PWD PYTHONUNBUFFERED=1 WARP_CA
 quiet() { grep --line-buffered -v "^Module \|^Warp \|^   "; }
 R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so it is copied flat below
 
-# name | task | extra arguments (max_iterations is each acceptance point)
-RUNS="a1_flat_popsan|a1_flat|actor=popsan max_iterations=500
-a1_flat_mlp|a1_flat|actor=mlp max_iterations=500
-a1_rough_popsan|a1|actor=popsan max_iterations=1500
-humanoid_popsan|humanoid|max_iterations=1500
-a1_flat_shrink_t1|a1_flat|actor=popsan stages=3 final_timesteps=1 max_iterations=1500"
+# name | task | extra arguments (max_iterations is each acceptance point). The PopSAN runs train at the fixed
+# 3e-4 of POPSAN_PPO_DEFAULTS (the adaptive runs of 2026-12-13 sat on the 1e-5 floor; their checkpoints are in
+# .devwheels/ckpt_2026-12-13, the MLP baseline of 500 iterations among them)
+RUNS="a1_flat_popsan_fixed|a1_flat|actor=popsan max_iterations=500
+a1_rough_popsan_fixed|a1|actor=popsan max_iterations=1500
+humanoid_popsan_fixed|humanoid|max_iterations=1500
+a1_flat_shrink_t1_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 max_iterations=1500
+a1_flat_shrink_t1_noaux_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 aux_heads=false max_iterations=1500"
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
   timeout 60 python tools/profile.py snn batch=4096,32768 timesteps=5 reps=20 2>&1 | quiet > $OUT/snn.txt
@@ -59,12 +61,21 @@ if [ "$PHASE" = train ] || [ "$PHASE" = all ]; then
     OMP_NUM_THREADS=2 timeout -k 30 $TRAIN_S python tools/train.py $what >> $OUT/$name.log 2>&1 &
   done <<< "$RUNS"
   wait
-  for d in $R/*/*; do  # the last checkpoint and the TensorBoard events of each run, as <task>__<run>__<file>
+  # what comes back: at most ~8 files of at most ~20 MB, flat. The last checkpoint of each run as
+  # <task>__<run>__model_N.pt (split in 9 MB parts when larger: cat them back together), and one tar of the
+  # console logs and TensorBoard events
+  mkdir -p /root/pack
+  for d in $R/*/*; do
     name=$(basename $(dirname $d))__$(basename $d)
     last=$(ls $d/model_*.pt 2>/dev/null | sort -V | tail -1)
-    [ -n "$last" ] && cp $last $OUT/${name}__$(basename $last)
-    for e in $d/events.out.tfevents*; do [ -f "$e" ] && cp $e $OUT/${name}__$(basename $e); done
+    if [ -n "$last" ]; then
+      if [ $(stat -c %s $last) -gt 18000000 ]; then split -b 9M $last $OUT/${name}__$(basename $last).part.
+      else cp $last $OUT/${name}__$(basename $last); fi
+    fi
+    mkdir -p /root/pack/tb/$name && cp $d/events.out.tfevents* /root/pack/tb/$name/ 2>/dev/null
   done
-  ls -la $OUT
   for f in $OUT/*.log; do echo "== $f"; tail -c 600 $f | tr '\r' '\n' | grep -v "^$" | tail -3; done
+  mv $OUT/*.log /root/pack/ 2>/dev/null
+  tar -C /root/pack -cJf $OUT/logs_and_events.tar.xz . && rm -rf /root/pack
+  ls -la $OUT
 fi

@@ -1,0 +1,100 @@
+"""PPO's per-minibatch KL against learning rates: `python tools/profile.py kl checkpoint=<run or file> [lrs=0,1e-5,1e-4,1e-3 num_envs=64 device=cpu]`.
+
+Why: rsl-rl's adaptive schedule divides the learning rate whenever a minibatch's KL to the rollout policy
+exceeds 2 x desired_kl. This probe loads a training checkpoint, collects one rollout with its policy (after
+`settle` steps that spread the episodes), then runs one full PPO update per learning rate, each from the same
+weights, optimizer state and rollout, with that rate held fixed, and prints the KL of every minibatch. A
+spiking actor's KL at tiny rates shows whether the adaptive rule can work for it (docs/benchmarks.md).
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+
+from . import checkpoint
+from .benchmark import parse_options
+
+
+def update_kls(alg, rollout, lr: float) -> list[float]:
+    """One PPO update of `alg` on a copy of `rollout` at the fixed rate `lr`: the KL of each minibatch."""
+    kls: list[float] = []
+    actor = alg.actor
+    kl_divergence = actor.get_kl_divergence
+
+    def recorded(old, new):
+        kl = kl_divergence(old, new)
+        kls.append(float(kl.mean()))
+        return kl
+
+    alg.storage = copy.deepcopy(rollout)
+    alg.schedule, alg.learning_rate = "adaptive", lr  # adaptive only so that PPO computes the KL ...
+    step = alg.optimizer.step
+
+    def fixed_rate_step(*args, **kwargs):  # ... while the rate it would adapt is put back before each step
+        for group in alg.optimizer.param_groups:
+            group["lr"] = lr
+        return step(*args, **kwargs)
+
+    actor.get_kl_divergence, alg.optimizer.step = recorded, fixed_rate_step
+    try:
+        alg.update()
+    finally:
+        actor.get_kl_divergence, alg.optimizer.step = kl_divergence, step
+    return kls
+
+
+def main(argv: list[str]) -> int:
+    opts, overrides = parse_options(argv, {"checkpoint": None, "lrs": "0,1e-5,1e-4,1e-3", "num_envs": 64,
+                                           "device": "cpu", "settle": 150})
+    if overrides:
+        raise SystemExit(f"kl: unknown options {sorted(overrides)}")
+    if not opts["checkpoint"]:
+        raise SystemExit("kl: checkpoint=<run dir or model_N.pt> is required")
+    from .cli import ConfigError, parse_train_args  # noqa: PLC0415
+    from .env import LocomotionEnv  # noqa: PLC0415
+    from .trainer import Trainer  # noqa: PLC0415
+
+    path, payload = checkpoint.load_resume(str(opts["checkpoint"]))
+    saved = payload["config"]["train"]
+    lrs = opts["lrs"]  # "1e-4" arrives as a float, "0,1e-4" as a tuple
+    lrs = [float(x) for x in (lrs if isinstance(lrs, tuple | list) else str(lrs).split(","))]
+    argv = [f"task={saved['task']}", f"actor={saved['actor']}", f"timesteps={saved['timesteps']}",
+            f"stages={saved['stages']}", f"final_timesteps={saved['final_timesteps']}",
+            f"num_envs={opts['num_envs']}", f"device={opts['device']}",
+            f"policy.actor_hidden_dims={list(saved['policy']['actor_hidden_dims'])}",
+            f"policy.critic_hidden_dims={list(saved['policy']['critic_hidden_dims'])}"]
+    try:
+        train, task = parse_train_args(argv)
+    except ConfigError as exc:
+        raise SystemExit(f"kl: {exc}") from None
+    train.ppo.num_steps_per_env = int(saved["ppo"]["num_steps_per_env"])
+    env = LocomotionEnv(task, device=train.device)
+    trainer = Trainer(train, task, env, None)
+    trainer.alg.load(payload, None, strict=True)
+    alg = trainer.alg
+    alg.train_mode()
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for _ in range(int(opts["settle"])):
+            obs, *_ = env.step(alg.act(obs))
+        alg.storage.clear()
+        for _ in range(train.ppo.num_steps_per_env):
+            obs, rewards, dones, extras = env.step(alg.act(obs))
+            alg.process_env_step(obs, rewards, dones, extras)
+        alg.compute_returns(obs)
+    rollout = copy.deepcopy(alg.storage)
+    start = {"actor": copy.deepcopy(alg.actor.state_dict()), "critic": copy.deepcopy(alg.critic.state_dict()),
+             "optimizer": copy.deepcopy(alg.optimizer.state_dict())}
+    print(f"# KL per minibatch against the rollout policy: {path}, actor {train.actor}, {env.num_envs} envs on "
+          f"{train.device}, {train.ppo.num_learning_epochs} epochs x {train.ppo.num_mini_batches} minibatches")
+    for lr in lrs:
+        alg.actor.load_state_dict(start["actor"])
+        alg.critic.load_state_dict(start["critic"])
+        alg.optimizer.load_state_dict(start["optimizer"])
+        kls = update_kls(alg, rollout, lr)
+        above = sum(k > 2 * train.ppo.desired_kl for k in kls)
+        print(f"lr {lr:<8g} KL " + " ".join(f"{k:.2g}" for k in kls) +
+              f"   ({above}/{len(kls)} above 2 x desired_kl = {2 * train.ppo.desired_kl:g})")
+    return 0
