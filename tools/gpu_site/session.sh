@@ -32,7 +32,7 @@ if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
   grep -v "^ " $OUT/train_a1.txt | tail -12
   timeout 90 python tools/profile.py env task=a1 num_envs=4096 2>&1 | quiet > $OUT/env_a1.txt
   tail -12 $OUT/env_a1.txt
-  timeout 240 python -m pytest -q tests -k "cuda or tf32 or mismatched" 2>&1 | tail -8 | tee $OUT/tests_cuda.txt
+  timeout 240 python -m pytest -q tests -k "cuda or tf32 or mismatched" 2>&1 | tail -60 > $OUT/tests_cuda.txt; tail -4 $OUT/tests_cuda.txt
 fi
 
 if [ "$PHASE" = extra ]; then
