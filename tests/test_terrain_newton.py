@@ -23,12 +23,8 @@ def terrain() -> Terrain:
     return Terrain(cfg, device="cpu")
 
 
-def simulate(builder_fn, starts, steps=400, dt=0.004, use_mujoco_cpu=True, device="cpu"):
-    builder = newton.ModelBuilder()
-    builder_fn(builder)
-    for x, y, z in starts:
-        body = builder.add_body(xform=wp.transform(wp.vec3(x, y, z), wp.quat_identity()))
-        builder.add_shape_box(body, hx=HALF, hy=HALF, hz=HALF)
+def run_solver(builder, steps, dt, use_mujoco_cpu, device):
+    """SolverMuJoCo on the finished model for `steps` steps with no control: the final State."""
     model = builder.finalize(device=device)
     solver = newton.solvers.SolverMuJoCo(model, use_mujoco_cpu=use_mujoco_cpu)
     s0, s1, control = model.state(), model.state(), model.control()
@@ -36,7 +32,17 @@ def simulate(builder_fn, starts, steps=400, dt=0.004, use_mujoco_cpu=True, devic
         s0.clear_forces()
         solver.step(s0, s1, control, None, dt)
         s0, s1 = s1, s0
-    return s0.body_q.numpy(), s0.body_qd.numpy()
+    return s0
+
+
+def simulate(builder_fn, starts, steps=400, dt=0.004, use_mujoco_cpu=True, device="cpu"):
+    builder = newton.ModelBuilder()
+    builder_fn(builder)
+    for x, y, z in starts:
+        body = builder.add_body(xform=wp.transform(wp.vec3(x, y, z), wp.quat_identity()))
+        builder.add_shape_box(body, hx=HALF, hy=HALF, hz=HALF)
+    state = run_solver(builder, steps, dt, use_mujoco_cpu, device)
+    return state.body_q.numpy(), state.body_qd.numpy()
 
 
 def test_heightfield_shape_layout(terrain):
@@ -99,14 +105,7 @@ def drop_feet(terrain: Terrain, use_mujoco_cpu: bool, device: str, steps: int = 
         else:
             builder.add_shape_capsule(body, radius=float(radius[i]), half_height=0.1,
                                       xform=wp.transform(wp.vec3(0.0, 0.0, 0.0), lying))
-    model = builder.finalize(device=device)
-    solver = newton.solvers.SolverMuJoCo(model, use_mujoco_cpu=use_mujoco_cpu)
-    s0, s1, control = model.state(), model.state(), model.control()
-    for _ in range(steps):
-        s0.clear_forces()
-        solver.step(s0, s1, control, None, dt)
-        s0, s1 = s1, s0
-    q = s0.body_q.numpy()
+    q = run_solver(builder, steps, dt, use_mujoco_cpu, device).body_q.numpy()
     under = scanner.heights_at(torch.from_numpy(q[:, :2].copy())).numpy()
     start = starts_xy + np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.5], [0.0, 0.5]])
     return q[:, 2] - under - radius, np.abs(q[:, :2] - start).max(axis=1)
