@@ -113,8 +113,8 @@ def describe_keys() -> str:
     train = OmegaConf.to_yaml(OmegaConf.structured(TrainCfg()))
     task = OmegaConf.to_yaml(OmegaConf.structured(registry.get_cfg(TrainCfg().task)))
     popsan = ", ".join(f"{k}={v}" for k, v in POPSAN_PPO_DEFAULTS.items())
-    return (f"Training keys (defaults; with actor=popsan also {popsan} unless given):\n{train}\nTask keys (defaults of task={TrainCfg().task}; "
-            f"registered tasks: {', '.join(registry.list())}):\n{task}")
+    return (f"Training keys (defaults; with actor=popsan also {popsan} unless given):\n{train}\n"
+            f"Task keys (defaults of task={TrainCfg().task}; registered tasks: {', '.join(registry.list())}):\n{task}")
 
 
 RESUME_MUTABLE = ("max_iterations", "device", "resume")

@@ -7,9 +7,9 @@ scalars are written.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime
-import contextlib
 import math
 import os
 import signal
@@ -156,6 +156,7 @@ class Trainer:
         self.train, self.task_cfg, self.env = train, task_cfg, env
         self.device = train.device
         self.rank = multi_gpu["global_rank"] if multi_gpu else 0
+        self.distributed = multi_gpu is not None
         self.log_dir = log_dir if self.rank == 0 else None
         self.rsl_cfg = rsl_rl_config(train)
         self.rsl_cfg["multi_gpu"] = multi_gpu
@@ -254,6 +255,12 @@ class Trainer:
             self.last_learn_time = t2 - t1
             self._log(losses, stats, t1 - t0, t2 - t1, steps, start_it, total, wall_start)
             stats.reset_window()
+            if self.distributed:  # a signal may reach the ranks in different iterations: stop them together
+                import torch.distributed as dist  # noqa: PLC0415
+
+                flag = torch.tensor(float(self.stop_requested), device=self.device)
+                dist.all_reduce(flag, op=dist.ReduceOp.MAX)
+                self.stop_requested = bool(flag.item())
             last = self.iteration == total or self.stop_requested
             if self.log_dir is not None and (self.iteration % self.train.save_interval == 0 or last):
                 self.save()
