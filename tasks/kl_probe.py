@@ -52,24 +52,16 @@ def main(argv: list[str]) -> int:
         raise SystemExit(f"kl: unknown options {sorted(overrides)}")
     if not opts["checkpoint"]:
         raise SystemExit("kl: checkpoint=<run dir or model_N.pt> is required")
-    from .cli import ConfigError, parse_train_args  # noqa: PLC0415
+    from .cli import resume_configs  # noqa: PLC0415
     from .env import LocomotionEnv  # noqa: PLC0415
     from .trainer import Trainer  # noqa: PLC0415
 
     path, payload = checkpoint.load_resume(str(opts["checkpoint"]))
-    saved = payload["config"]["train"]
     lrs = opts["lrs"]  # "1e-4" arrives as a float, "0,1e-4" as a tuple
     lrs = [float(x) for x in (lrs if isinstance(lrs, tuple | list) else str(lrs).split(","))]
-    argv = [f"task={saved['task']}", f"actor={saved['actor']}", f"timesteps={saved['timesteps']}",
-            f"stages={saved['stages']}", f"final_timesteps={saved['final_timesteps']}",
-            f"num_envs={opts['num_envs']}", f"device={opts['device']}",
-            f"policy.actor_hidden_dims={list(saved['policy']['actor_hidden_dims'])}",
-            f"policy.critic_hidden_dims={list(saved['policy']['critic_hidden_dims'])}"]
-    try:
-        train, task = parse_train_args(argv)
-    except ConfigError as exc:
-        raise SystemExit(f"kl: {exc}") from None
-    train.ppo.num_steps_per_env = int(saved["ppo"]["num_steps_per_env"])
+    # the run's own training and task config (PPO settings, reward weights, ...), only fewer envs here
+    train, task = resume_configs(payload["config"], [f"device={opts['device']}"])
+    train.num_envs = task.env.num_envs = int(opts["num_envs"])
     env = LocomotionEnv(task, device=train.device)
     trainer = Trainer(train, task, env, None)
     trainer.alg.load(payload, None, strict=True)
