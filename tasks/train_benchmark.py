@@ -4,6 +4,8 @@ Times PPO iterations of each actor on the same task and card, one after the othe
 (env stepping + actor inference), learning (PPO update), end-to-end env-steps/s, and a per-kernel
 table (launches, total and mean time) of one iteration from Warp's timing API (CUDA only). The
 actor inference share is measured by timing the actor alone on the rollout's observations.
+`trace=true` also prints torch.profiler's per-op table of one PPO update (`alg.update()` only, after a
+rollout), sorted by GPU time on CUDA: where the learning phase's time goes beyond the Warp kernels.
 Other key=value pairs are training or task overrides, as for tools/train.py.
 """
 
@@ -20,7 +22,7 @@ from .trainer import Trainer
 
 
 def _parse(argv: list[str]) -> tuple[dict, list[str]]:
-    opts = {"iterations": "5", "actors": "popsan,mlp", "kernels": "true"}
+    opts = {"iterations": "5", "actors": "popsan,mlp", "kernels": "true", "trace": "false"}
     rest = []
     for arg in argv:
         key, sep, value = arg.partition("=")
@@ -65,6 +67,33 @@ def _kernel_table(trainer: Trainer) -> None:
         print(f"{name[:60]:<60} {count:>9} {total:>10.3f} {1e3 * total / count:>9.1f}")
 
 
+def _update_trace(trainer: Trainer, rows: int = 30) -> None:
+    """torch.profiler table of one PPO update of `trainer` (its rollout is collected outside the trace)."""
+    from torch.profiler import ProfilerActivity, profile  # noqa: PLC0415
+
+    update = trainer.alg.update
+    cuda = trainer.device.startswith("cuda")
+    traced = {}
+
+    def traced_update():
+        _sync(trainer.device)
+        activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if cuda else [])
+        with profile(activities=activities) as prof:
+            losses = update()
+            _sync(trainer.device)
+        traced["prof"] = prof
+        return losses
+
+    trainer.alg.update = traced_update
+    try:
+        trainer.learn(trainer.iteration + 1)
+    finally:
+        trainer.alg.update = update
+    sort = "self_cuda_time_total" if cuda else "self_cpu_time_total"
+    print("# trace: one PPO update (torch.profiler)")
+    print(traced["prof"].key_averages().table(sort_by=sort, row_limit=rows, max_name_column_width=60), flush=True)
+
+
 def main(argv: list[str]) -> int:
     opts, rest = _parse(argv)
     iterations = int(opts["iterations"])
@@ -99,6 +128,8 @@ def main(argv: list[str]) -> int:
               f"{learn / iterations * 1e3:.1f} ms; end-to-end {fps / 1e3:.1f}k env-steps/s")
         if opts["kernels"].lower() == "true" and train.device.startswith("cuda"):
             _kernel_table(trainer)
+        if opts["trace"].lower() == "true":
+            _update_trace(trainer)
     if "popsan" in results and "mlp" in results:
         print(f"# PopSAN / MLP wall time per iteration: {results['popsan'] / results['mlp']:.2f}")
     return 0

@@ -28,11 +28,14 @@ a1_flat_shrink_t1_noaux_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 au
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
   timeout 60 python tools/profile.py snn batch=4096,32768 timesteps=5 reps=20 2>&1 | quiet > $OUT/snn.txt
   tail -6 $OUT/snn.txt
-  timeout 150 python tools/profile.py train task=a1 num_envs=4096 iterations=5 2>&1 | quiet > $OUT/train_a1.txt
-  grep -v "^ " $OUT/train_a1.txt | tail -12
+  timeout 200 python tools/profile.py train task=a1 num_envs=4096 iterations=5 trace=true 2>&1 | quiet > $OUT/train_a1.txt
+  grep "^# \|per iteration" $OUT/train_a1.txt | tail -8
   timeout 90 python tools/profile.py env task=a1 num_envs=4096 2>&1 | quiet > $OUT/env_a1.txt
   tail -12 $OUT/env_a1.txt
-  timeout 240 python -m pytest -q tests -k "cuda or tf32 or mismatched" 2>&1 | tail -60 > $OUT/tests_cuda.txt; tail -4 $OUT/tests_cuda.txt
+  # CUDA tests: everything when TESTS=all, else only those added or changed since the last full CUDA run
+  sel=${TESTS:-"mujoco_warp and cuda"}
+  [ "$sel" = all ] && sel="cuda or tf32 or mismatched"
+  timeout 240 python -m pytest -q tests -k "$sel" 2>&1 | tail -60 > $OUT/tests_cuda.txt; tail -4 $OUT/tests_cuda.txt
 fi
 
 if [ "$PHASE" = extra ]; then
