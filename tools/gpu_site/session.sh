@@ -13,7 +13,8 @@ PHASE=${1:-bench}
 TRAIN_S=${2:-400}
 test -f /root/site/.ready || { echo "GPU machine is fresh: stage again"; exit 3; }
 export PYTHONPATH=/root/site:$PWD/tools/gpu_site:$PWD PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/root/wcache
-quiet() { grep --line-buffered -v "^Module \|^Warp \|^   "; }
+# drops Warp's module-load lines and its start-up banner (not the profiler tables' indented rows)
+quiet() { grep --line-buffered -v '^Module \|^Warp \|^   CUDA \|^   Devices:\|^     "\|^   Kernel cache:\|^     /'; }
 R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so it is copied flat below
 
 # name | task | extra arguments (max_iterations is each acceptance point). The PopSAN runs train at the fixed
@@ -26,8 +27,8 @@ a1_flat_shrink_t1_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 max_iter
 a1_flat_shrink_t1_noaux_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 aux_heads=false max_iterations=1500"
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
-  timeout 60 python tools/profile.py snn batch=4096,32768 timesteps=5 reps=20 2>&1 | quiet > $OUT/snn.txt
-  tail -6 $OUT/snn.txt
+  timeout 90 python tools/profile.py snn batch=4096,32768 timesteps=5 reps=20 trace=true 2>&1 | quiet > $OUT/snn.txt
+  grep -A3 "^ batch" $OUT/snn.txt
   timeout 200 python tools/profile.py train task=a1 num_envs=4096 iterations=5 trace=true 2>&1 | quiet > $OUT/train_a1.txt
   grep "^# \|per iteration" $OUT/train_a1.txt | tail -8
   timeout 90 python tools/profile.py env task=a1 num_envs=4096 2>&1 | quiet > $OUT/env_a1.txt
