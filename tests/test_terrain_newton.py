@@ -125,3 +125,44 @@ def test_feet_rest_on_heightfield_mujoco_warp(terrain, device):
     spheres; Cassie's box soles are the exception, see docs/benchmarks.md.)"""
     gap, drift = drop_feet(terrain, use_mujoco_cpu=False, device=device)
     assert np.abs(gap).max() < 0.003 and drift[[0, 2, 3]].max() < 0.05, (gap, drift)
+
+
+# Cassie's sole (tasks/robot_models/cassie.xml's foot box, half sizes 0.1 x 0.025 x 0.01 m): its bottom corners
+# in the body frame, (x along the foot, y across it, z)
+SOLE_HALF = (0.1, 0.025, 0.01)
+SOLE_CORNERS = np.array([[sx * SOLE_HALF[0], sy * SOLE_HALF[1], -SOLE_HALF[2]] for sx in (1, -1) for sy in (1, -1)])
+
+
+def drop_soles(terrain: Terrain, use_mujoco_cpu: bool, device: str, steps: int = 300, dt: float = 0.004):
+    """Two Cassie soles (the foot box on a free body with the mass and inertia of Cassie's toe, 0.1498 kg) dropped
+    0.3 m: one lying along a stair tread (the tread is 0.2 m wide, so the foot runs along it), one pointing up the
+    slope. Returns each bottom corner's height above the terrain under it (2, 4) and the bodies' xy drift (2,)."""
+    scanner = HeightScanner(terrain, 1, "cpu")
+    starts_xy = np.array([[4.0 + 1.1, 4.0 + 2.0], [4.0 + 0.7, 2.0]])
+    ground = scanner.heights_at(torch.from_numpy(starts_xy.astype(np.float32))).numpy()
+    builder = newton.ModelBuilder()
+    add_terrain_to_builder(builder, terrain if device == "cpu" else Terrain(terrain.cfg, device=device), friction=1.0)
+    no_mass = newton.ModelBuilder.ShapeConfig(density=0.0)
+    toe_inertia = wp.mat33(np.diag([3.62017e-05, 0.000504327, 0.000530542]))
+    yaws = (0.5 * np.pi, 0.0)
+    for (x, y), z, yaw in zip(starts_xy, ground, yaws):
+        rot = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), float(yaw))
+        start = wp.transform(wp.vec3(x, y, z + 0.3 + SOLE_HALF[2]), rot)
+        body = builder.add_body(xform=start, mass=0.1498, inertia=toe_inertia)
+        builder.add_shape_box(body, hx=SOLE_HALF[0], hy=SOLE_HALF[1], hz=SOLE_HALF[2], cfg=no_mass)
+    q = run_solver(builder, steps, dt, use_mujoco_cpu, device).body_q.numpy()
+    corners = np.array([[wp.transform_point(wp.transform(wp.vec3(*q[i, :3]), wp.quat(*q[i, 3:])), wp.vec3(*c))
+                         for c in SOLE_CORNERS] for i in range(len(q))])
+    under = scanner.heights_at(torch.from_numpy(corners[..., :2].reshape(-1, 2).astype(np.float32))).numpy()
+    gap = corners[..., 2] - under.reshape(corners.shape[:2])
+    return gap, np.abs(q[:, :2] - starts_xy).max(axis=1)
+
+
+@pytest.mark.parametrize("device", ["cpu", pytest.param("cuda:0", marks=pytest.mark.skipif(
+    not wp.is_cuda_available(), reason="CUDA not available"))])
+def test_cassie_soles_rest_on_heightfield_mujoco_warp(terrain, device):
+    """Cassie's thin sole boxes bounce on MuJoCo Warp's heightfield like the 0.2 m cube (30 mm off 0.4 s after a
+    0.3 m drop) but, unlike it, lie flat on a stair tread and on the slope within 1.2 s (every bottom corner at the
+    terrain height; on the slope the corners straddle the sampled surface by a fraction of a mm)."""
+    gap, drift = drop_soles(terrain, use_mujoco_cpu=False, device=device)
+    assert np.abs(gap).max() < 0.002 and drift.max() < 0.05, (gap, drift)
