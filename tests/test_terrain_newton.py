@@ -121,8 +121,8 @@ def test_feet_rest_on_heightfield_c_mujoco(terrain):
 def test_feet_rest_on_heightfield_mujoco_warp(terrain, device):
     """The backend the env trains with. (A dropped 0.2 m box bounced off MuJoCo Warp's heightfield instead:
     0.12 m above its rest height 0.4 s after the drop, and 1.6 s after it sat 0.065 m too high one stair
-    lower, on MuJoCo Warp's CPU path too; C MuJoCo rests it: `test_boxes_rest_on_stairs_and_slope`. The robots' rough-terrain feet are
-    spheres; Cassie's box soles are the exception, see docs/benchmarks.md.)"""
+    lower, on MuJoCo Warp's CPU path too; C MuJoCo rests it: `test_boxes_rest_on_stairs_and_slope`. The
+    quadrupeds' feet are spheres; Cassie's thin sole boxes: `test_cassie_soles_rest_on_heightfield_mujoco_warp`.)"""
     gap, drift = drop_feet(terrain, use_mujoco_cpu=False, device=device)
     assert np.abs(gap).max() < 0.003 and drift[[0, 2, 3]].max() < 0.05, (gap, drift)
 

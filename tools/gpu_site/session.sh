@@ -34,7 +34,7 @@ if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
   timeout 90 python tools/profile.py env task=a1 num_envs=4096 2>&1 | quiet > $OUT/env_a1.txt
   tail -12 $OUT/env_a1.txt
   # CUDA tests: everything when TESTS=all, else only those added or changed since the last full CUDA run
-  sel=${TESTS:-"mujoco_warp and cuda"}
+  sel=${TESTS:-"heightfield_mujoco_warp and cuda"}
   [ "$sel" = all ] && sel="cuda or tf32 or mismatched"
   timeout 240 python -m pytest -q tests -k "$sel" 2>&1 | tail -60 > $OUT/tests_cuda.txt; tail -4 $OUT/tests_cuda.txt
 fi
