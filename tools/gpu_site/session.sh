@@ -21,10 +21,14 @@ R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so
 # 3e-4 of POPSAN_PPO_DEFAULTS (the adaptive runs of 2026-12-13 sat on the 1e-5 floor; their checkpoints are in
 # .devwheels/ckpt_2026-12-13, the MLP baseline of 500 iterations among them)
 RUNS="a1_flat_popsan_fixed|a1_flat|actor=popsan max_iterations=500
-a1_rough_popsan_fixed|a1|actor=popsan max_iterations=1500
-humanoid_popsan_fixed|humanoid|max_iterations=1500
 a1_flat_shrink_t1_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 max_iterations=1500
-a1_flat_shrink_t1_noaux_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 aux_heads=false max_iterations=1500"
+a1_flat_shrink_t1_noaux_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 aux_heads=false max_iterations=1500
+a1_flat_shrink_t2_fixed|a1_flat|actor=popsan stages=3 final_timesteps=2 max_iterations=1500
+a1_flat_shrink_t3_fixed|a1_flat|actor=popsan stages=3 final_timesteps=3 max_iterations=1500"
+# not this time (too long for one session's device time): a1 rough to 1500 and the humanoid to 1500 iterations
+#   a1_rough_popsan_fixed|a1|actor=popsan max_iterations=1500
+#   humanoid_popsan_fixed|humanoid|max_iterations=1500
+RUNS=${RUNS_OVERRIDE:-$RUNS}
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
   timeout 90 python tools/profile.py snn batch=4096,32768 timesteps=5 reps=20 trace=true 2>&1 | quiet > $OUT/snn.txt
