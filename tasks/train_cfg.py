@@ -58,6 +58,8 @@ class PolicyCfg:
     backend: str = "warp"
     # rollout inference of the (single-stage) PopSAN replayed from a CUDA graph (CUDA, deterministic encoder)
     graph_inference: bool = True
+    # PPO update's forward + backward of the (single-stage) PopSAN replayed from CUDA graphs (warp_snn.graph_training)
+    graph_training: bool = False
 
 
 @dataclass

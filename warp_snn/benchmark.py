@@ -1,11 +1,12 @@
 """`python tools/profile.py snn`: PopSAN warp backend vs the torch reference loop vs an ELU MLP.
 
 Times forward (inference, no autograd) and forward+backward of a (512, 256, 128) network,
-obs 48 -> 12 actions, for batch 4096 and 32768 and T in {1, 3, 5}. CUDA events on the GPU
+obs 48 (`obs=`; 235 is A1 rough's) -> 12 actions, for batch 4096 and 32768 and T in {1, 3, 5}. CUDA events on the GPU
 (median of `reps` after `warmup`), perf_counter on the CPU. Options: batch=4096,32768
-timesteps=1,3,5 hidden=512,256,128 reps=30 warmup=5 device=cuda:0 graph=true trace=false
+timesteps=1,3,5 hidden=512,256,128 reps=30 warmup=5 obs=48 device=cuda:0 graph=true trace=false
 (`trace=true` also prints torch.profiler's table of the warp backend's forward and forward+backward
-at the first batch size and the last T: where the host and the GPU spend their time).
+at the first batch size and the last T: where the host and the GPU spend their time). On CUDA the
+'graph' columns replay the inference forward, and forward+backward, from CUDA graphs.
 
 """
 
@@ -22,7 +23,7 @@ from .popsan import PopSAN
 
 def _parse(argv: list[str]) -> dict:
     opts = {"batch": "4096,32768", "timesteps": "1,3,5", "hidden": "512,256,128", "reps": "30",
-            "warmup": "5", "device": "cuda:0" if torch.cuda.is_available() else "cpu", "graph": "true",
+            "warmup": "5", "obs": "48", "device": "cuda:0" if torch.cuda.is_available() else "cpu", "graph": "true",
             "trace": "false"}
     for arg in argv:
         key, sep, value = arg.partition("=")
@@ -84,26 +85,30 @@ def main(argv: list[str]) -> int:
     opts = _parse(argv)
     device = torch.device(opts["device"])
     hidden = tuple(int(h) for h in opts["hidden"].split(","))
+    obs_dim = int(opts["obs"])
     reps, warmup = int(opts["reps"]), int(opts["warmup"])
     use_graph = opts["graph"].lower() in ("1", "true", "yes") and device.type == "cuda"
     name = torch.cuda.get_device_name(device) if device.type == "cuda" else "CPU"
-    print(f"# PopSAN benchmark on {name} ({device}), torch {torch.__version__}, hidden {hidden}, obs 48 -> 12")
+    print(f"# PopSAN benchmark on {name} ({device}), torch {torch.__version__}, hidden {hidden}, obs {obs_dim} -> 12")
     print("# median of %d calls after %d warm-up, %s" % (reps, warmup, "CUDA events" if device.type == "cuda"
                                                          else "perf_counter"))
     print("# times in ms; 'warp' = fused kernels, synapse products chosen automatically (tf32_split='auto'),"
           " 'warp32' = plain fp32 cuBLAS, 'warptf32' = TF32-split tensor-core products (fp32 accuracy),"
-          " 'graph' = PopSAN(graph_inference=True): the inference forward replayed from a CUDA graph")
-    cols = ["fwd warp", "fwd warp32", "fwd warptf32"] + (["fwd graph"] if use_graph else []) + [
-            "fwd torch", "fwd mlp", "fb warp", "fb warp32", "fb warptf32", "fb torch", "fb mlp"]
+          " 'graph' = PopSAN(graph_inference=True): the inference forward replayed from a CUDA graph;"
+          " 'fb graph' = PopSAN(graph_training=True): forward and backward replayed from CUDA graphs")
+    graph_cols = ["fwd graph"] if use_graph else []
+    cols = ["fwd warp", "fwd warp32", "fwd warptf32"] + graph_cols + [
+            "fwd torch", "fwd mlp", "fb warp", "fb warp32", "fb warptf32"] + (["fb graph"] if use_graph else []) + [
+            "fb torch", "fb mlp"]
     ratios = ["fwd torch/warp"] + (["fwd torch/graph"] if use_graph else []) + ["fwd warp/mlp",
-              "fb torch/warp", "fb warp/mlp"]
+              "fb torch/warp"] + (["fb torch/graph"] if use_graph else []) + ["fb warp/mlp"]
     print(f"{'batch':>6} {'T':>2} " + " ".join(f"{c:>10}" for c in cols) + " | " + " ".join(f"{r:>15}" for r in ratios))
     torch.manual_seed(0)
     if opts["trace"].lower() in ("1", "true", "yes"):
         batch = int(opts["batch"].split(",")[0])
         timesteps = int(opts["timesteps"].split(",")[-1])
-        snn = PopSAN(48, 12, hidden_dims=hidden, timesteps=timesteps, check_inputs=False, device=device)
-        obs = torch.randn(batch, 48, device=device)
+        snn = PopSAN(obs_dim, 12, hidden_dims=hidden, timesteps=timesteps, check_inputs=False, device=device)
+        obs = torch.randn(batch, obs_dim, device=device)
         weights = torch.randn(batch, 12, device=device)
 
         def fwd():
@@ -118,9 +123,9 @@ def main(argv: list[str]) -> int:
         print_trace(f"warp forward+backward, batch {batch}, T={timesteps}", fwd_bwd, device)
     for batch in (int(b) for b in opts["batch"].split(",")):
         for timesteps in (int(t) for t in opts["timesteps"].split(",")):
-            snn = PopSAN(48, 12, hidden_dims=hidden, timesteps=timesteps, check_inputs=False, device=device)
-            mlp = elu_mlp(48, hidden, 12).to(device)
-            obs = torch.randn(batch, 48, device=device)
+            snn = PopSAN(obs_dim, 12, hidden_dims=hidden, timesteps=timesteps, check_inputs=False, device=device)
+            mlp = elu_mlp(obs_dim, hidden, 12).to(device)
+            obs = torch.randn(batch, obs_dim, device=device)
             weights = torch.randn(batch, 12, device=device)
 
             def forward(model):
@@ -151,10 +156,18 @@ def main(argv: list[str]) -> int:
                     print(f"# CUDA graph capture failed: {type(exc).__name__}: {exc}", flush=True)
                     t["fwd graph"] = float("nan")
                 snn.graph_inference = False
+                snn.graph_training = True
+                try:
+                    t["fb graph"] = time_call(forward_backward(snn), device, reps, warmup)
+                except Exception as exc:  # report and go on, as above
+                    print(f"# training CUDA graph capture failed: {type(exc).__name__}: {exc}", flush=True)
+                    t["fb graph"] = float("nan")
+                snn.graph_training = False
             r = {"fwd torch/warp": t["fwd torch"] / t["fwd warp"], "fwd warp/mlp": t["fwd warp"] / t["fwd mlp"],
                  "fb torch/warp": t["fb torch"] / t["fb warp"], "fb warp/mlp": t["fb warp"] / t["fb mlp"]}
             if use_graph:
                 r["fwd torch/graph"] = t["fwd torch"] / t["fwd graph"]
+                r["fb torch/graph"] = t["fb torch"] / t["fb graph"]
             print(f"{batch:>6} {timesteps:>2} " + " ".join(f"{t[c] * 1e3:>10.3f}" for c in cols) + " | "
                   + " ".join(f"{r[k]:>15.2f}" for k in ratios), flush=True)
     return 0

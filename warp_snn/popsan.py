@@ -14,9 +14,11 @@ import torch
 
 from .params import EncoderParams, LIFParams
 from .population import BACKENDS, ENCODINGS, PopulationActorBase  # noqa: F401 - re-exported
+from .graph_training import TrainingGraphs
 from .network import NetworkSpec, popsan_network
 from .reference import pop_encode_reference, spiking_mlp_reference
 from .synapse import StackedSplit, use_tf32_split
+
 
 class PopSAN(PopulationActorBase):
     """Spiking actor: observation (B, obs_dim) -> action mean (B, act_dim).
@@ -25,6 +27,10 @@ class PopSAN(PopulationActorBase):
     hidden layer plus the output population of act_dim * pop_dim neurons), `decoder_weight`
     (act_dim, pop_dim), `decoder_bias` (act_dim). After each forward, `spike_counts()` and
     `firing_rates()` report the spikes of every layer (encoder, hidden..., output).
+
+    CUDA graphs (warp backend, deterministic encoding): `graph_inference=True` replays inference forwards
+    (no autograd) from a graph per batch size; `graph_training=True` replays the forward and backward of
+    training calls (`warp_snn.graph_training`). Both read the parameters in place.
     """
 
     def __init__(
@@ -44,12 +50,15 @@ class PopSAN(PopulationActorBase):
         check_inputs: bool = True,
         tf32_split: bool | str = "auto",
         graph_inference: bool = False,
+        graph_training: bool = False,
         seed: int = 0,
         device: torch.device | str | None = None,
     ):
         super().__init__()
         self.graph_inference = graph_inference
+        self.graph_training = graph_training
         self._graphs: dict = {}
+        self._training_graphs = TrainingGraphs()
         self._splits: list[StackedSplit] = []
         self.timesteps = timesteps
         self._setup_population(obs_dim, act_dim, hidden_dims, pop_dim, mean_range, std_init, encoding, lif,
@@ -86,10 +95,21 @@ class PopSAN(PopulationActorBase):
                            split_backward)
         if len(self._splits) != len(self.synapses):
             self._splits = [StackedSplit() for _ in self.synapses]
-        stacked = [cache(s.weight) for cache, s in zip(self._splits, self.synapses)] if split else None
+
+        def stack_weights():
+            return [cache(s.weight) for cache, s in zip(self._splits, self.synapses)] if split else None
+
         params = [t for s in self.synapses for t in (s.weight, s.bias)]
-        return popsan_network(obs, self.encoder_mean, self.encoder_std, self.decoder_weight, self.decoder_bias,
-                              spec, stacked, params)
+        tensors = (obs, self.encoder_mean, self.encoder_std, self.decoder_weight, self.decoder_bias)
+        if self._use_training_graph(obs):
+            return self._training_graphs.run(*tensors, spec, stack_weights, params)
+        return popsan_network(*tensors, spec, stack_weights(), params)
+
+    def _use_training_graph(self, obs: torch.Tensor) -> bool:
+        on_device = obs.is_cuda or self._training_graphs.emulate  # (emulated graphs: tests on the CPU)
+        return (self.graph_training and on_device and torch.is_grad_enabled() and not obs.requires_grad
+                and self.encoding == "deterministic" and len(self.hidden_dims) > 0
+                and not (obs.is_cuda and torch.cuda.is_current_stream_capturing()))
 
     def _forward_torch(self, obs: torch.Tensor) -> list:
         generator = self._torch_generator() if self.encoding == "bernoulli" else None
@@ -131,11 +151,13 @@ class PopSAN(PopulationActorBase):
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        state["_graphs"], state["_splits"] = {}, []  # CUDA graphs and split caches do not copy or pickle
+        # CUDA graphs and split caches do not copy or pickle
+        state["_graphs"], state["_splits"], state["_training_graphs"] = {}, [], TrainingGraphs()
         return state
 
     def _apply(self, fn, *args, **kwargs):
         self._graphs = {}  # captured graphs hold the old parameter addresses
+        self._training_graphs = TrainingGraphs()
         return super()._apply(fn, *args, **kwargs)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:

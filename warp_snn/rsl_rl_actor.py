@@ -56,6 +56,7 @@ class PopSANActorModel(MLPModel):
         decoder_tanh: bool = False,
         backend: str = "warp",
         graph_inference: bool = False,
+        graph_training: bool = False,
         obs_normalization: bool = False,
         distribution_cfg: dict | None = None,
         activation: str | None = None,  # accepted for config symmetry with MLPModel; a PopSAN has none
@@ -64,7 +65,7 @@ class PopSANActorModel(MLPModel):
         self.mlp = PopSAN(self.obs_dim, out_dim, hidden_dims=tuple(hidden_dims), pop_dim=pop_dim,
                           timesteps=timesteps, mean_range=tuple(mean_range), std_init=std_init,
                           encoding=encoding, decoder_tanh=decoder_tanh, backend=backend,
-                          graph_inference=graph_inference, check_inputs=False)
+                          graph_inference=graph_inference, graph_training=graph_training, check_inputs=False)
 
     @property
     def popsan(self) -> PopSAN:

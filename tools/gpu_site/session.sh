@@ -31,16 +31,23 @@ a1_flat_shrink_t3_fixed|a1_flat|actor=popsan stages=3 final_timesteps=3 max_iter
 RUNS=${RUNS_OVERRIDE:-$RUNS}
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
+  # CUDA tests first: everything when TESTS=all, else those added or changed since the last full CUDA run;
+  # the training CUDA graphs' tests passing lets the trainings below use them
+  sel=${TESTS:-"heightfield_mujoco_warp and cuda or graph_training or graph_inference"}
+  [ "$sel" = all ] && sel="cuda or tf32 or mismatched"
+  timeout 200 python -m pytest -q tests -k "$sel" 2>&1 | tail -60 > $OUT/tests_cuda.txt; tail -4 $OUT/tests_cuda.txt
+  tail -1 $OUT/tests_cuda.txt | grep -q " passed" && ! grep -q "FAILED tests/test_graph_training\|ERROR tests/test_graph" \
+    $OUT/tests_cuda.txt && touch /root/graph_ok
+  [ -f /root/graph_ok ] && echo "training CUDA graphs: tests passed"
   timeout 90 python tools/profile.py snn batch=4096,32768 timesteps=5 reps=20 trace=true 2>&1 | quiet > $OUT/snn.txt
   grep -A3 "^ batch" $OUT/snn.txt
-  timeout 200 python tools/profile.py train task=a1 num_envs=4096 iterations=5 trace=true 2>&1 | quiet > $OUT/train_a1.txt
+  timeout 60 python tools/profile.py snn batch=24576 timesteps=5 reps=10 obs=235 2>&1 | quiet > $OUT/snn_rough.txt
+  grep -A2 "^ batch" $OUT/snn_rough.txt
+  G=""; [ -f /root/graph_ok ] && G="policy.graph_training=true"
+  timeout 200 python tools/profile.py train task=a1 num_envs=4096 iterations=5 trace=true $G 2>&1 | quiet > $OUT/train_a1.txt
   grep "^# \|per iteration" $OUT/train_a1.txt | tail -8
   timeout 90 python tools/profile.py env task=a1 num_envs=4096 2>&1 | quiet > $OUT/env_a1.txt
   tail -12 $OUT/env_a1.txt
-  # CUDA tests: everything when TESTS=all, else only those added or changed since the last full CUDA run
-  sel=${TESTS:-"heightfield_mujoco_warp and cuda"}
-  [ "$sel" = all ] && sel="cuda or tf32 or mismatched"
-  timeout 240 python -m pytest -q tests -k "$sel" 2>&1 | tail -60 > $OUT/tests_cuda.txt; tail -4 $OUT/tests_cuda.txt
 fi
 
 if [ "$PHASE" = extra ]; then
@@ -62,6 +69,8 @@ if [ "$PHASE" = train ] || [ "$PHASE" = all ]; then
     [ -d $R/$task/$run ] || { mkdir -p $R/$task/$run && cp $f $R/$task/$run/${rest#*__}; }
   done
   while IFS='|' read -r name task args; do
+    # single-stage PopSAN runs replay their PPO update from CUDA graphs once this machine's tests passed
+    [ -f /root/graph_ok ] && [[ "$args" == *popsan* ]] && [[ "$args" != *stages=* ]] && args="$args policy.graph_training=true"
     dir=$(ls -d $R/$task/*_$name 2>/dev/null | tail -1)
     if [ -n "$dir" ]; then what="resume=$dir $(echo $args | grep -o 'max_iterations=[0-9]*')"
     else what="task=$task num_envs=4096 save_interval=25 run_name=$name log_root=$R $args"; fi
