@@ -39,14 +39,14 @@ if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
   tail -1 $OUT/tests_cuda.txt | grep -q " passed" && ! grep -q "FAILED tests/test_graph_training\|ERROR tests/test_graph" \
     $OUT/tests_cuda.txt && touch /root/graph_ok
   [ -f /root/graph_ok ] && echo "training CUDA graphs: tests passed"
-  timeout 90 python tools/profile.py snn batch=4096,32768 timesteps=5 reps=20 trace=true 2>&1 | quiet > $OUT/snn.txt
+  timeout 90 python tools/profile.py snn batch=${SNN_BATCH:-4096} timesteps=5 reps=20 trace=true 2>&1 | quiet > $OUT/snn.txt
   grep -A3 "^ batch" $OUT/snn.txt
   timeout 60 python tools/profile.py snn batch=24576 timesteps=5 reps=10 obs=235 2>&1 | quiet > $OUT/snn_rough.txt
   grep -A2 "^ batch" $OUT/snn_rough.txt
   G=""; [ -f /root/graph_ok ] && G="policy.graph_training=true"
   timeout 200 python tools/profile.py train task=a1 num_envs=4096 iterations=5 trace=true $G 2>&1 | quiet > $OUT/train_a1.txt
   grep "^# \|per iteration" $OUT/train_a1.txt | tail -8
-  timeout 90 python tools/profile.py env task=a1 num_envs=4096 2>&1 | quiet > $OUT/env_a1.txt
+  timeout 90 python tools/profile.py env task=a1 num_envs=4096 steps=100 2>&1 | quiet > $OUT/env_a1.txt
   tail -12 $OUT/env_a1.txt
 fi
 
