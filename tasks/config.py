@@ -39,6 +39,11 @@ class SimCfg:
     # as an (inactive) contact: hundreds per robot on a heightfield. Only touching pairs matter here.
     contact_gap: float = 0.0
     env_spacing: float = 3.0  # grid spacing of env origins on a plane
+    # contact detection for the MuJoCo Warp backend: "mujoco" = MuJoCo Warp's own; "newton" = Newton's
+    # CollisionPipeline every substep, handed to the solver (MuJoCo Warp's sphere/box-heightfield contacts report
+    # impossible depths at step edges and launch robots: docs/benchmarks.md); "auto" = newton on a heightfield,
+    # mujoco on a plane. C MuJoCo ("mujoco_cpu") always detects its own.
+    contacts: str = "auto"
 
 
 @dataclass
@@ -271,6 +276,10 @@ def validate(cfg: LocomotionCfg) -> None:
         raise ValueError(f"sim.decimation must be an int >= 1, got {cfg.sim.decimation!r}")
     if cfg.sim.backend not in ("auto", "warp", "mujoco_cpu"):
         raise ValueError(f"sim.backend must be 'auto', 'warp' or 'mujoco_cpu', got {cfg.sim.backend!r}")
+    if cfg.sim.contacts not in ("auto", "mujoco", "newton"):
+        raise ValueError(f"sim.contacts must be 'auto', 'mujoco' or 'newton', got {cfg.sim.contacts!r}")
+    if cfg.sim.contacts == "newton" and cfg.sim.backend == "mujoco_cpu":
+        raise ValueError("sim.contacts='newton' needs the MuJoCo Warp backend (sim.backend 'warp' or 'auto' on CUDA)")
     if cfg.terrain.mesh_type not in ("plane", "heightfield"):
         raise ValueError(f"terrain.mesh_type must be 'plane' or 'heightfield', got {cfg.terrain.mesh_type!r}")
     if not cfg.asset.urdf:

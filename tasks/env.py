@@ -451,8 +451,15 @@ class LocomotionEnv:
         self.added_mass = wp.array(added_mass, dtype=float)
 
         sim = cfg.sim
+        contacts = sim.contacts
+        if contacts == "auto":
+            contacts = "newton" if self.backend == "warp" and self.terrain is not None else "mujoco"
+        if contacts == "newton" and self.backend != "warp":
+            raise ValueError("sim.contacts='newton' needs the MuJoCo Warp backend (sim.backend 'warp' or 'auto' on CUDA)")
+        self.newton_contacts = contacts == "newton"
         kwargs = dict(
             use_mujoco_cpu=self.backend == "mujoco_cpu",
+            use_mujoco_contacts=not self.newton_contacts,
             separate_worlds=separate,
             nconmax=sim.nconmax * (1 if separate else n),
             cone=sim.cone,
@@ -482,7 +489,13 @@ class LocomotionEnv:
         )
         sensing = [e * info.bodies_per_env + b for e in range(n) for b in rows]
         self.contact_sensor = SensorContact(model, sensing_bodies=sensing, request_contact_attributes=False)
-        self.contacts = newton.Contacts(self.solver.get_max_contact_count(), 0, device=self.wp_device)
+        if self.newton_contacts:
+            # one contact buffer of the solver's capacity (nconmax per env): the conversion keeps at most that many
+            self.collision = newton.CollisionPipeline(model, rigid_contact_max=sim.nconmax * n)
+            self.contacts = self.collision.contacts()
+        else:
+            self.collision = None
+            self.contacts = newton.Contacts(self.solver.get_max_contact_count(), 0, device=self.wp_device)
         self._cpu_diverged = False
         if self.backend == "mujoco_cpu":
             import mujoco  # noqa: PLC0415
@@ -716,11 +729,13 @@ class LocomotionEnv:
                 outputs=[self.control.joint_f, self.torques],
             )
             last = i == self.decimation - 1
+            if self.collision is not None:  # Newton's contacts feed every substep
+                self.collision.collide(self.state, self.contacts)
             self.solver.step(
                 self.state,
                 self.state,
                 self.control,
-                self.contacts if last else None,
+                self.contacts if last or self.collision is not None else None,
                 self.sim_dt,
                 observables=self.observables if last else None,
             )

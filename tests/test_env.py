@@ -492,3 +492,43 @@ def test_env_benchmark_prints_both_raw_baselines(capsys):
     (line,) = [row for row in out.splitlines() if row.startswith("env / raw physics")]
     ratios = [float(x) for x in re.findall(r":\s*([0-9.]+)x", line)]
     assert len(ratios) == 2 and all(r > 0 for r in ratios)
+
+
+ROUGH_SMALL = {"terrain.num_rows": 2, "terrain.num_cols": 2, "terrain.max_init_terrain_level": 0}
+
+
+def test_contact_detection_choice():
+    """MuJoCo Warp on a heightfield takes Newton's CollisionPipeline ("auto"); a plane and C MuJoCo keep their own."""
+    from tasks.precompile import LaunchRecorder
+
+    with LaunchRecorder():  # the MuJoCo Warp set-up without running its kernels
+        rough = tasks.make("a1", num_envs=2, device="cpu", **{"sim.backend": "warp"}, **ROUGH_SMALL)
+        flat = tasks.make("a1_flat", num_envs=2, device="cpu", **{"sim.backend": "warp"})
+        own = tasks.make("a1", num_envs=2, device="cpu", **{"sim.backend": "warp", "sim.contacts": "mujoco"},
+                         **ROUGH_SMALL)
+    assert rough.newton_contacts and rough.collision is not None and not rough.solver._use_mujoco_contacts
+    assert not flat.newton_contacts and flat.collision is None and flat.solver._use_mujoco_contacts
+    assert not own.newton_contacts and own.solver._use_mujoco_contacts
+    with pytest.raises(ValueError, match="sim.contacts='newton' needs the MuJoCo Warp backend"):
+        tasks.make("a1", num_envs=2, device="cpu", **{"sim.contacts": "newton"}, **ROUGH_SMALL)
+    with pytest.raises(ValueError, match="sim.contacts must be"):
+        tasks.make("a1", num_envs=2, device="cpu", **{"sim.contacts": "physx"}, **ROUGH_SMALL)
+
+
+def test_a1_stands_on_the_heightfield_with_newton_contacts():
+    """MuJoCo Warp (CPU path) fed by Newton's contacts: the A1 stands 1 s on the rough terrain with zero actions,
+    every contact the solver gets is within a foot sphere's geometric bound (MuJoCo Warp's own reported depths of
+    metres at step edges), and the feet carry the robot's weight."""
+    e = tasks.make("a1", num_envs=2, device="cpu", **{"sim.backend": "warp"}, **ROUGH_SMALL)
+    zeros = torch.zeros(2, 12)
+    for _ in range(50):
+        _, rew, done, _ = e.step(zeros)
+        assert not done.any() and torch.isfinite(rew).all()
+    d = e.solver.mjw_data
+    n = int(d.nacon.numpy()[0])
+    assert n > 0 and d.contact.dist.numpy()[:n].min() > -0.04
+    up = e.refresh()["critic"][:, 8]  # projected gravity z
+    assert (up < -0.95).all(), up
+    fz = e.contact_sensor.total_force.numpy().reshape(2, e.contact_rows, 3)[:, -e.n_feet:, 2].sum(1)
+    weight = e.model.body_mass.numpy().reshape(2, -1).sum(1) * 9.81
+    np.testing.assert_allclose(np.abs(fz) / weight, 1.0, atol=0.15)
