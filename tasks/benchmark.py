@@ -51,7 +51,8 @@ def _time(fn, steps: int, device) -> float:
 
 
 def raw_physics_stepper(env, torque_pool=None):
-    """A callable doing `decimation` bare solver steps on the env's model/state (a CUDA graph on GPU).
+    """A callable doing `decimation` bare solver steps (with Newton's contact detection where the env uses
+    it) on the env's model/state (a CUDA graph on GPU).
 
     With `torque_pool` (joint_f arrays), each call first loads the next one into the control, so the
     torques change every policy step as they do in the env; without it the last torques are held."""
@@ -61,7 +62,9 @@ def raw_physics_stepper(env, torque_pool=None):
         if torques is not None:
             wp.copy(control.joint_f, torques)
         for _ in range(dec):
-            solver.step(state, state, control, None, dt)
+            if env.collision is not None:  # Newton's contact detection is part of the physics
+                env.collision.collide(state, env.contacts)
+            solver.step(state, state, control, env.contacts if env.collision is not None else None, dt)
 
     pool = list(torque_pool) if torque_pool else [None]
     dev = env.wp_device

@@ -532,3 +532,7 @@ def test_a1_stands_on_the_heightfield_with_newton_contacts():
     fz = e.contact_sensor.total_force.numpy().reshape(2, e.contact_rows, 3)[:, -e.n_feet:, 2].sum(1)
     weight = e.model.body_mass.numpy().reshape(2, -1).sum(1) * 9.81
     np.testing.assert_allclose(np.abs(fz) / weight, 1.0, atol=0.15)
+    from tasks.benchmark import raw_physics_stepper
+
+    raw_physics_stepper(e)()  # the env benchmark's bare physics detects Newton's contacts too
+    assert np.isfinite(e.state.body_q.numpy()).all()
