@@ -33,7 +33,7 @@ RUNS=${RUNS_OVERRIDE:-$RUNS}
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
   # CUDA tests first: everything when TESTS=all, else those added or changed since the last full CUDA run;
   # the training CUDA graphs' tests passing lets the trainings below use them
-  sel=${TESTS:-"heightfield_mujoco_warp and cuda or graph_training or graph_inference"}
+  sel=${TESTS:-"heightfield_mujoco_warp and cuda or graph_training or graph_inference or never_synchronises"}
   [ "$sel" = all ] && sel="cuda or tf32 or mismatched"
   timeout 200 python -m pytest -q tests -k "$sel" 2>&1 | tail -60 > $OUT/tests_cuda.txt; tail -4 $OUT/tests_cuda.txt
   tail -1 $OUT/tests_cuda.txt | grep -q " passed" && ! grep -q "FAILED tests/test_graph_training\|ERROR tests/test_graph" \
@@ -48,6 +48,9 @@ if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
   grep "^# \|per iteration" $OUT/train_a1.txt | tail -8
   timeout 90 python tools/profile.py env task=a1 num_envs=4096 steps=100 2>&1 | quiet > $OUT/env_a1.txt
   tail -12 $OUT/env_a1.txt
+  # the same with MuJoCo Warp's own heightfield contacts (the default before 2026-12-14: impossible depths)
+  timeout 80 python tools/profile.py env task=a1 num_envs=4096 steps=100 sim.contacts=mujoco 2>&1 | quiet > $OUT/env_a1_mjc.txt
+  tail -6 $OUT/env_a1_mjc.txt
 fi
 
 if [ "$PHASE" = extra ]; then
