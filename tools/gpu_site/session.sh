@@ -6,6 +6,7 @@
 #        bash tools/gpu_site/session.sh all <seconds>     (both in one call, the trainings ending <seconds> after
 #                                                          the call's start: no idle gap for the pool to reclaim)
 #        bash tools/gpu_site/session.sh extra             (train benchmark at 16384 envs, env of the other robots)
+#        bash tools/gpu_site/session.sh quick             (the bench's essentials in ~5 min)
 # A training goes on from, in this order: its run folder under /root/runs (an earlier call on this machine),
 # or a checkpoint carried in .devwheels/ckpt/<task>__<stamp>_<run>__model_N.pt (one that came back in $OUT).
 set -u
@@ -51,6 +52,22 @@ if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
   # the same with MuJoCo Warp's own heightfield contacts (the default before 2026-12-14: impossible depths)
   timeout 80 python tools/profile.py env task=a1 num_envs=4096 steps=100 sim.contacts=mujoco 2>&1 | quiet > $OUT/env_a1_mjc.txt
   tail -6 $OUT/env_a1_mjc.txt
+fi
+
+if [ "$PHASE" = quick ]; then  # the bench's essentials in ~5 min, for a session with little device time left
+  timeout 150 python -m pytest -q tests -k "graph_training or never_synchronises or heightfield_mujoco_warp and cuda" \
+    2>&1 | tail -40 > $OUT/tests_cuda.txt; tail -4 $OUT/tests_cuda.txt
+  tail -1 $OUT/tests_cuda.txt | grep -q " passed" && ! grep -q "FAILED tests/test_graph_training\|ERROR tests/test_graph" \
+    $OUT/tests_cuda.txt && touch /root/graph_ok
+  timeout 60 python tools/profile.py snn batch=4096 timesteps=5 reps=20 2>&1 | quiet > $OUT/snn.txt
+  grep -A2 "^ batch" $OUT/snn.txt
+  G=""; [ -f /root/graph_ok ] && G="policy.graph_training=true"
+  timeout 150 python tools/profile.py train task=a1 num_envs=4096 iterations=3 kernels=false $G 2>&1 | quiet > $OUT/train_a1.txt
+  grep "^# \|per iteration" $OUT/train_a1.txt | tail -6
+  timeout 60 python tools/profile.py env task=a1 num_envs=4096 steps=100 2>&1 | quiet > $OUT/env_a1.txt
+  tail -8 $OUT/env_a1.txt
+  timeout 50 python tools/profile.py env task=a1 num_envs=4096 steps=100 sim.contacts=mujoco 2>&1 | quiet > $OUT/env_a1_mjc.txt
+  tail -4 $OUT/env_a1_mjc.txt
 fi
 
 if [ "$PHASE" = extra ]; then
