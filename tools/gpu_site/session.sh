@@ -31,7 +31,9 @@ a1_flat_shrink_t3_fixed|a1_flat|actor=popsan stages=3 final_timesteps=3 max_iter
 #   humanoid_popsan_fixed|humanoid|max_iterations=1500
 RUNS=${RUNS_OVERRIDE:-$RUNS}
 
-if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
+if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ]; then
+  # quick: the essentials in ~5 min, for a session with little device time left (no traces, fewer iterations)
+  Q=0; [ "$PHASE" = quick ] && Q=1
   # CUDA tests first: everything when TESTS=all, else those added or changed since the last full CUDA run;
   # the training CUDA graphs' tests passing lets the trainings below use them
   sel=${TESTS:-"heightfield_mujoco_warp and cuda or graph_training or graph_inference or never_synchronises"}
@@ -40,34 +42,22 @@ if [ "$PHASE" = bench ] || [ "$PHASE" = all ]; then
   tail -1 $OUT/tests_cuda.txt | grep -q " passed" && ! grep -q "FAILED tests/test_graph_training\|ERROR tests/test_graph" \
     $OUT/tests_cuda.txt && touch /root/graph_ok
   [ -f /root/graph_ok ] && echo "training CUDA graphs: tests passed"
-  timeout 90 python tools/profile.py snn batch=${SNN_BATCH:-4096} timesteps=5 reps=20 trace=true 2>&1 | quiet > $OUT/snn.txt
+  TRACE=true; ITS=5; [ $Q = 1 ] && TRACE=false && ITS=3
+  timeout 90 python tools/profile.py snn batch=${SNN_BATCH:-4096} timesteps=5 reps=20 trace=$TRACE 2>&1 | quiet > $OUT/snn.txt
   grep -A3 "^ batch" $OUT/snn.txt
-  timeout 60 python tools/profile.py snn batch=24576 timesteps=5 reps=10 obs=235 2>&1 | quiet > $OUT/snn_rough.txt
-  grep -A2 "^ batch" $OUT/snn_rough.txt
+  if [ $Q = 0 ]; then
+    timeout 60 python tools/profile.py snn batch=24576 timesteps=5 reps=10 obs=235 2>&1 | quiet > $OUT/snn_rough.txt
+    grep -A2 "^ batch" $OUT/snn_rough.txt
+  fi
   G=""; [ -f /root/graph_ok ] && G="policy.graph_training=true"
-  timeout 200 python tools/profile.py train task=a1 num_envs=4096 iterations=5 trace=true $G 2>&1 | quiet > $OUT/train_a1.txt
+  timeout 200 python tools/profile.py train task=a1 num_envs=4096 iterations=$ITS trace=$TRACE kernels=$TRACE $G 2>&1 \
+    | quiet > $OUT/train_a1.txt
   grep "^# \|per iteration" $OUT/train_a1.txt | tail -8
   timeout 90 python tools/profile.py env task=a1 num_envs=4096 steps=100 2>&1 | quiet > $OUT/env_a1.txt
   tail -12 $OUT/env_a1.txt
   # the same with MuJoCo Warp's own heightfield contacts (the default before 2026-12-14: impossible depths)
   timeout 80 python tools/profile.py env task=a1 num_envs=4096 steps=100 sim.contacts=mujoco 2>&1 | quiet > $OUT/env_a1_mjc.txt
   tail -6 $OUT/env_a1_mjc.txt
-fi
-
-if [ "$PHASE" = quick ]; then  # the bench's essentials in ~5 min, for a session with little device time left
-  timeout 150 python -m pytest -q tests -k "graph_training or never_synchronises or heightfield_mujoco_warp and cuda" \
-    2>&1 | tail -40 > $OUT/tests_cuda.txt; tail -4 $OUT/tests_cuda.txt
-  tail -1 $OUT/tests_cuda.txt | grep -q " passed" && ! grep -q "FAILED tests/test_graph_training\|ERROR tests/test_graph" \
-    $OUT/tests_cuda.txt && touch /root/graph_ok
-  timeout 60 python tools/profile.py snn batch=4096 timesteps=5 reps=20 2>&1 | quiet > $OUT/snn.txt
-  grep -A2 "^ batch" $OUT/snn.txt
-  G=""; [ -f /root/graph_ok ] && G="policy.graph_training=true"
-  timeout 150 python tools/profile.py train task=a1 num_envs=4096 iterations=3 kernels=false $G 2>&1 | quiet > $OUT/train_a1.txt
-  grep "^# \|per iteration" $OUT/train_a1.txt | tail -6
-  timeout 60 python tools/profile.py env task=a1 num_envs=4096 steps=100 2>&1 | quiet > $OUT/env_a1.txt
-  tail -8 $OUT/env_a1.txt
-  timeout 50 python tools/profile.py env task=a1 num_envs=4096 steps=100 sim.contacts=mujoco 2>&1 | quiet > $OUT/env_a1_mjc.txt
-  tail -4 $OUT/env_a1_mjc.txt
 fi
 
 if [ "$PHASE" = extra ]; then
