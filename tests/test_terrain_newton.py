@@ -23,25 +23,30 @@ def terrain() -> Terrain:
     return Terrain(cfg, device="cpu")
 
 
-def run_solver(builder, steps, dt, use_mujoco_cpu, device):
-    """SolverMuJoCo on the finished model for `steps` steps with no control: the final State."""
+def run_solver(builder, steps, dt, use_mujoco_cpu, device, newton_contacts=False):
+    """SolverMuJoCo on the finished model for `steps` steps with no control: the final State.
+    `newton_contacts`: Newton's CollisionPipeline detects the contacts every step, as the env does on rough terrain."""
     model = builder.finalize(device=device)
-    solver = newton.solvers.SolverMuJoCo(model, use_mujoco_cpu=use_mujoco_cpu)
+    solver = newton.solvers.SolverMuJoCo(model, use_mujoco_cpu=use_mujoco_cpu, use_mujoco_contacts=not newton_contacts)
+    pipeline = newton.CollisionPipeline(model) if newton_contacts else None
+    contacts = pipeline.contacts() if newton_contacts else None
     s0, s1, control = model.state(), model.state(), model.control()
     for _ in range(steps):
         s0.clear_forces()
-        solver.step(s0, s1, control, None, dt)
+        if pipeline is not None:
+            pipeline.collide(s0, contacts)
+        solver.step(s0, s1, control, contacts, dt)
         s0, s1 = s1, s0
     return s0
 
 
-def simulate(builder_fn, starts, steps=400, dt=0.004, use_mujoco_cpu=True, device="cpu"):
+def simulate(builder_fn, starts, steps=400, dt=0.004, use_mujoco_cpu=True, device="cpu", newton_contacts=False):
     builder = newton.ModelBuilder()
     builder_fn(builder)
     for x, y, z in starts:
         body = builder.add_body(xform=wp.transform(wp.vec3(x, y, z), wp.quat_identity()))
         builder.add_shape_box(body, hx=HALF, hy=HALF, hz=HALF)
-    state = run_solver(builder, steps, dt, use_mujoco_cpu, device)
+    state = run_solver(builder, steps, dt, use_mujoco_cpu, device, newton_contacts)
     return state.body_q.numpy(), state.body_qd.numpy()
 
 
@@ -58,8 +63,8 @@ def test_heightfield_shape_layout(terrain):
     assert p[0] - field.hx == pytest.approx(-terrain.border) and p[1] - field.hy == pytest.approx(-terrain.border)
 
 
-def test_boxes_rest_on_stairs_and_slope(terrain):
-    """MuJoCo (C backend, CPU) on the hfield: rest heights equal the sampled terrain height + half size."""
+def drop_boxes(terrain, **solver):
+    """0.2 m boxes dropped on a stair tread and the slope: final poses, velocities, expected rest heights, starts."""
     scanner = HeightScanner(terrain, 1, "cpu")
     # a stair tread of the d = 0.5 stairs tile (1.0 m from its edge, step 3 of 0.14 m) and the
     # middle of the d = 0.5 slope (0.2 rise per metre), 0.3 m / 0.05 m above the surface
@@ -67,13 +72,33 @@ def test_boxes_rest_on_stairs_and_slope(terrain):
     ground = scanner.heights_at(torch.from_numpy(starts_xy.astype(np.float32))).numpy()
     assert ground[0] == pytest.approx(3 * 0.14, abs=1e-6) and ground[1] == pytest.approx(0.2 * 0.7, abs=1e-6)
     starts = [(x, y, z + HALF + lift) for (x, y), z, lift in zip(starts_xy, ground, (0.3, 0.05))]
-    q, qd = simulate(lambda b: add_terrain_to_builder(b, terrain, friction=1.0), starts)
+    device = solver.get("device", "cpu")
+    field = terrain if device == "cpu" else Terrain(terrain.cfg, device=device)
+    q, qd = simulate(lambda b: add_terrain_to_builder(b, field, friction=1.0), starts, **solver)
     under = scanner.heights_at(torch.from_numpy(q[:, :2].copy())).numpy()
     # on a 0.2 slope the box's centre sits HALF / cos(atan 0.2) above the surface point below it
     expected = under + HALF * np.array([1.0, np.sqrt(1 + 0.2**2)])
+    return q, qd, expected, starts_xy
+
+
+def test_boxes_rest_on_stairs_and_slope(terrain):
+    """MuJoCo (C backend, CPU) on the hfield: rest heights equal the sampled terrain height + half size."""
+    q, qd, expected, starts_xy = drop_boxes(terrain)
     assert np.abs(q[:, 2] - expected).max() < 0.01, (q[:, 2], expected)
     assert np.abs(qd).max() < 0.05  # at rest
     assert np.abs(q[:, :2] - starts_xy).max() < 0.1  # friction 1 holds the box on the slope
+
+
+@pytest.mark.parametrize("device", ["cpu", pytest.param("cuda:0", marks=pytest.mark.skipif(
+    not wp.is_cuda_available(), reason="CUDA not available"))])
+def test_boxes_rest_on_the_heightfield_with_newton_contacts(terrain, device):
+    """MuJoCo Warp fed by Newton's CollisionPipeline (the env's rough-terrain set-up) rests the boxes as C MuJoCo
+    does (0.1 mm; CPU, 2026-12-14); with MuJoCo Warp's own heightfield contacts the same drop ends 0.074 m high on
+    the tread and 1.94 m below the slope, 4.3 m from its start, still moving at 24 m/s."""
+    q, qd, expected, starts_xy = drop_boxes(terrain, use_mujoco_cpu=False, device=device, newton_contacts=True)
+    assert np.abs(q[:, 2] - expected).max() < 0.01, (q[:, 2], expected)
+    assert np.abs(qd).max() < 0.05
+    assert np.abs(q[:, :2] - starts_xy).max() < 0.1
 
 
 def test_plane_option():

@@ -36,7 +36,7 @@ if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ]; then
   Q=0; [ "$PHASE" = quick ] && Q=1
   # CUDA tests first: everything when TESTS=all, else those added or changed since the last full CUDA run;
   # the training CUDA graphs' tests passing lets the trainings below use them
-  sel=${TESTS:-"heightfield_mujoco_warp and cuda or graph_training or graph_inference or never_synchronises"}
+  sel=${TESTS:-"heightfield and cuda or graph_training or graph_inference or never_synchronises"}
   [ "$sel" = all ] && sel="cuda or tf32 or mismatched"
   timeout 200 python -m pytest -q tests -k "$sel" 2>&1 | tail -60 > $OUT/tests_cuda.txt; tail -4 $OUT/tests_cuda.txt
   tail -1 $OUT/tests_cuda.txt | grep -q " passed" && ! grep -q "FAILED tests/test_graph_training\|ERROR tests/test_graph" \
