@@ -278,8 +278,6 @@ def validate(cfg: LocomotionCfg) -> None:
         raise ValueError(f"sim.backend must be 'auto', 'warp' or 'mujoco_cpu', got {cfg.sim.backend!r}")
     if cfg.sim.contacts not in ("auto", "mujoco", "newton"):
         raise ValueError(f"sim.contacts must be 'auto', 'mujoco' or 'newton', got {cfg.sim.contacts!r}")
-    if cfg.sim.contacts == "newton" and cfg.sim.backend == "mujoco_cpu":
-        raise ValueError("sim.contacts='newton' needs the MuJoCo Warp backend (sim.backend 'warp' or 'auto' on CUDA)")
     if cfg.terrain.mesh_type not in ("plane", "heightfield"):
         raise ValueError(f"terrain.mesh_type must be 'plane' or 'heightfield', got {cfg.terrain.mesh_type!r}")
     if not cfg.asset.urdf:
