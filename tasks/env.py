@@ -595,7 +595,11 @@ class LocomotionEnv:
         self._counts_t = t(self.counts)
         self._nan_actions_t = t(self.nan_actions)
         self._ground_z_t = t(self.ground_z)
-        self._ep_means = torch.zeros(len(self._reward_cols), device=self.torch_device)
+        # NaN until a whole episode has ended (the trainer logs nothing for them until then)
+        self._ep_means = torch.full((len(self._reward_cols),), float("nan"), device=self.torch_device)
+        # 1 where the running episode began from a shifted step counter (init_at_random_ep_len): its sums
+        # cover part of an episode, so it is left out of the logged episode means
+        self._partial_episode = torch.zeros(n, device=self.torch_device)
         self._ep_means_cols = torch.tensor(self._reward_cols, device=self.torch_device, dtype=torch.long)
         self.extras: dict = {}
 
@@ -623,6 +627,7 @@ class LocomotionEnv:
     def episode_length_buf(self, value: torch.Tensor) -> None:
         # rsl-rl assigns a new tensor (random initial episode lengths); copy into the shared buffer
         self._episode_length_t.copy_(torch.as_tensor(value, device=self.torch_device))
+        self._partial_episode.copy_(self._episode_length_t > 0)
 
     def get_observations(self) -> TensorDict:
         return self._obs_dicts[self._obs_slot]
@@ -687,6 +692,7 @@ class LocomotionEnv:
             self.done_mask.fill_(True)
             self.world_mask.fill_(True)
             self.reset_buf.fill_(1.0)
+            self._partial_episode.zero_()
             self.invalid.zero_()
             self._reset_done(first=True)
             self._refresh_root_state()
@@ -882,8 +888,10 @@ class LocomotionEnv:
         )
 
     def _log_episodes(self) -> None:
-        """extras["log"]: per-term mean episode sums (per second) of the episodes that ended; device tensors."""
-        done = self.reset_buf
+        """extras["log"]: per-term mean episode sums (per second) of the episodes that ended; device tensors.
+        Episodes that began from a shifted step counter (`episode_length_buf` set from outside) are left out."""
+        done = self.reset_buf * (1.0 - self._partial_episode)
+        self._partial_episode *= 1.0 - self.reset_buf
         count = done.sum()
         if self._reward_cols:
             sums = done @ self._episode_sums_t.index_select(1, self._ep_means_cols)

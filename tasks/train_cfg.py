@@ -60,6 +60,9 @@ class PolicyCfg:
     graph_inference: bool = True
     # PPO update's forward + backward of the (single-stage) PopSAN replayed from CUDA graphs (warp_snn.graph_training)
     graph_training: bool = False
+    # rsl-rl's running mean/variance normalisation of the actor's and the critic's observations (PopSAN's
+    # original set-up; legged_gym and the paper's legged code feed the scaled observations as they are)
+    obs_normalization: bool = False
 
 
 @dataclass

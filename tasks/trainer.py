@@ -38,7 +38,7 @@ def rsl_rl_config(train: TrainCfg) -> dict:
                  "timesteps": train.timesteps, "mean_range": list(p.mean_range), "std_init": p.encoder_std,
                  "encoding": p.encoding, "decoder_tanh": p.decoder_tanh, "backend": p.backend,
                  "graph_inference": p.graph_inference, "graph_training": p.graph_training,
-                 "distribution_cfg": distribution}
+                 "obs_normalization": p.obs_normalization, "distribution_cfg": distribution}
         if train.stages > 1:
             del actor["timesteps"], actor["graph_inference"], actor["graph_training"]
             actor.update(class_name=MULTISTAGE_ACTOR, aux_heads=train.aux_heads,
@@ -47,7 +47,7 @@ def rsl_rl_config(train: TrainCfg) -> dict:
                 algorithm = {"class_name": AUX_PPO, "aux_weights": train.aux_weights}
     else:
         actor = {"class_name": "MLPModel", "hidden_dims": list(p.actor_hidden_dims), "activation": "elu",
-                 "distribution_cfg": distribution}
+                 "obs_normalization": p.obs_normalization, "distribution_cfg": distribution}
     ppo = dataclasses.asdict(train.ppo)
     steps = ppo.pop("num_steps_per_env")
     return {
@@ -56,7 +56,8 @@ def rsl_rl_config(train: TrainCfg) -> dict:
         "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
         "algorithm": {**algorithm, **ppo},
         "actor": actor,
-        "critic": {"class_name": "MLPModel", "hidden_dims": list(p.critic_hidden_dims), "activation": "elu"},
+        "critic": {"class_name": "MLPModel", "hidden_dims": list(p.critic_hidden_dims), "activation": "elu",
+                   "obs_normalization": p.obs_normalization},
         "multi_gpu": None,
         "run_name": train.run_name,
     }
@@ -77,7 +78,13 @@ class EpisodeStats:
         self.device = device
         self.returns = torch.zeros(num_envs, device=device)
         self.lengths = torch.zeros(num_envs, device=device)
+        self.partial = torch.zeros(num_envs, device=device)
         self.reset_window()
+
+    def mark_partial(self, started_late: torch.Tensor) -> None:
+        """Leave out of the means the running episodes of these envs (their step counters were shifted by
+        init_at_random_ep_len, and their returns count from now: part of an episode, not a whole one)."""
+        self.partial.copy_(started_late.to(self.partial.dtype))
 
     def reset_window(self) -> None:
         self.done_return = torch.zeros((), device=self.device)
@@ -90,10 +97,12 @@ class EpisodeStats:
         self.returns += rewards
         self.lengths += 1
         done = dones.to(self.returns.dtype)
-        self.done_return += (self.returns * done).sum()
-        self.done_length += (self.lengths * done).sum()
-        self.done_count += done.sum()
+        whole = done * (1.0 - self.partial)
+        self.done_return += (self.returns * whole).sum()
+        self.done_length += (self.lengths * whole).sum()
+        self.done_count += whole.sum()
         keep = 1.0 - done
+        self.partial *= keep
         self.returns *= keep
         self.lengths *= keep
         for key, value in extras.get("log", {}).items():
@@ -111,7 +120,9 @@ class EpisodeStats:
             out["Train/mean_episode_length"] = float(self.done_length) / count
         for key, value in {**self.latest, **self.counters}.items():
             name = key if "/" in key else f"Episode/{key}"
-            out[name] = float(value.float().mean()) if isinstance(value, torch.Tensor) else float(value)
+            value = float(value.float().mean()) if isinstance(value, torch.Tensor) else float(value)
+            if math.isfinite(value):  # NaN: the env has no whole episode of this term to report yet
+                out[name] = value
         return out
 
 
@@ -237,6 +248,8 @@ class Trainer:
         obs = env.get_observations().to(self.device)
         self.alg.train_mode()
         stats = EpisodeStats(env.num_envs, self.device)
+        if self.train.init_at_random_ep_len:
+            stats.mark_partial(env.episode_length_buf > 0)
         start_it, wall_start = self.iteration, time.perf_counter()
         while self.iteration < total:
             t0 = time.perf_counter()

@@ -97,6 +97,25 @@ def test_stands_two_seconds_with_zero_actions(env):
     assert "Episode_Reward/tracking_lin_vel" in extras["log"]
 
 
+def test_shifted_episodes_are_left_out_of_the_episode_means(env):
+    env.reset()
+    zeros = torch.zeros(N, 12)
+    before = {k: v.clone() for k, v in env.step(zeros)[3]["log"].items() if k.startswith("Episode_Reward/")}
+    env.episode_length_buf = torch.tensor([0, 995, 0, 0], dtype=torch.int32)  # as init_at_random_ep_len does
+    for _ in range(6):
+        _, _, done, extras = env.step(zeros)
+        if done[1]:
+            break
+    assert done[1] and not done[[0, 2, 3]].any(), "env 1 times out after 5 more steps"
+    for key, value in before.items():  # its part of an episode did not move the means
+        torch.testing.assert_close(extras["log"][key], value, equal_nan=True)
+    env._episode_length_t[2] = int(env.max_episode_length)  # a whole episode's last step (no shift mark)
+    _, _, done, extras = env.step(zeros)
+    assert done[2] and not done[1]
+    assert torch.isfinite(extras["log"]["Episode_Reward/tracking_lin_vel"])
+    assert extras["log"]["Episode_Reward/tracking_lin_vel"] > 0  # the standing robot tracked some command
+
+
 def _reward_inputs(env, rng):
     """Write a crafted state into the env buffers; return the numpy copies used by the reference."""
     n, a = env.num_envs, env.num_actions
@@ -532,7 +551,10 @@ def test_a1_stands_on_the_heightfield_with_newton_contacts():
     fz = e.contact_sensor.total_force.numpy().reshape(2, e.contact_rows, 3)[:, -e.n_feet:, 2].sum(1)
     weight = e.model.body_mass.numpy().reshape(2, -1).sum(1) * 9.81
     np.testing.assert_allclose(np.abs(fz) / weight, 1.0, atol=0.15)
-    from tasks.benchmark import raw_physics_stepper
+    from tasks.benchmark import constraint_rows_report, raw_physics_stepper
 
     raw_physics_stepper(e)()  # the env benchmark's bare physics detects Newton's contacts too
     assert np.isfinite(e.state.body_q.numpy()).all()
+    line = constraint_rows_report(e, lambda: e.step(zeros), samples=2)
+    most, limit = re.search(r"max (\d+), .* of njmax (\d+); envs over it: 0 of 2", line).groups()
+    assert 12 <= int(most) < int(limit)  # four feet, three rows each at least, well inside the solver's rows

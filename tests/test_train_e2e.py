@@ -86,6 +86,23 @@ def test_training_starts_from_spread_episode_lengths(tmp_path, monkeypatch):
     assert len(set(lengths.tolist())) > 1 and 0 <= int(lengths.min()) and int(lengths.max()) < longest
 
 
+def test_episodes_begun_from_shifted_counters_are_left_out_of_the_means():
+    from tasks.trainer import EpisodeStats
+
+    stats = EpisodeStats(3, "cpu")
+    stats.mark_partial(torch.tensor([False, True, True]))
+    ones, log = torch.ones(3), {"log": {}}
+    stats.step(ones, torch.tensor([1, 1, 0]), log)  # env 0 ends a whole episode, env 1 a partial one
+    stats.step(2 * ones, torch.tensor([0, 0, 1]), log)  # env 2: partial
+    assert stats.summary() == {"Train/mean_reward": 1.0, "Train/mean_episode_length": 1.0}
+    stats.reset_window()
+    stats.step(ones, torch.tensor([0, 1, 0]), log)  # env 1's second episode is whole: rewards 2 + 1
+    assert stats.summary() == {"Train/mean_reward": 3.0, "Train/mean_episode_length": 2.0}
+    stats.reset_window()
+    stats.step(ones, torch.tensor([0, 0, 0]), {"log": {"Episode_Reward/x": torch.tensor(float("nan"))}})
+    assert stats.summary() == {}  # nothing ended, and the env had no whole episode of x yet
+
+
 def test_truncated_checkpoint_is_refused_and_previous_kept(run_dir, tmp_path, capsys):
     copy = str(tmp_path / "run")
     shutil.copytree(run_dir, copy)
@@ -157,6 +174,18 @@ def test_popsan_trains_at_a_fixed_rate_unless_told_otherwise():
     train, _ = parse_train_args(["task=a1", "device=cpu", "stages=3"])
     assert train.ppo.schedule == "fixed"
     assert "ppo.schedule=fixed" in describe_keys()
+
+
+def test_observation_normalisation_reaches_actor_and_critic():
+    from tasks.cli import parse_train_args
+    from tasks.trainer import rsl_rl_config
+
+    for extra in ([], ["stages=3"], ["actor=mlp"]):
+        train, _ = parse_train_args(["task=a1_flat", "device=cpu", "policy.obs_normalization=true", *extra])
+        cfg = rsl_rl_config(train)
+        assert cfg["actor"]["obs_normalization"] and cfg["critic"]["obs_normalization"], extra
+    train, _ = parse_train_args(["task=a1_flat", "device=cpu"])
+    assert not rsl_rl_config(train)["actor"]["obs_normalization"]  # legged_gym's scaled observations as they are
 
 
 def test_kl_probe_reports_zero_kl_at_rate_zero(run_dir, capsys):
