@@ -1,9 +1,12 @@
 """Training curves from `tools/train.py` output: `python tools/curves.py out=curves.png [csv=curves.csv] label=path ...`.
 
-Each `label=path` is a run: its TensorBoard folder (read with tensorboard's event reader) or a saved copy of
+Each `label=path` is a run: its TensorBoard folder (read with tensorboard's event reader), a saved copy of
 train.py's console output (the `it N/M [...] | reward ... | ep len ... | lin vel ...` lines; useful when
-only a job's log survived). Plots mean reward, mean episode length and the tracking_lin_vel episode term
-against the iteration, one line per run, and optionally writes the numbers as one CSV.
+only a job's log survived), or one run of a CSV this tool wrote earlier (`label=curves.csv#run`: curves of
+different sessions in one plot). Plots mean reward, mean episode length and the tracking_lin_vel episode term
+against the iteration, one line per run, and optionally writes the numbers as one CSV. `smooth=N` plots the
+running mean over N iterations (the per-iteration episode terms are noisy: only the episodes that ended in
+that iteration count); the CSV keeps the raw values.
 """
 
 from __future__ import annotations
@@ -47,7 +50,26 @@ def read_tensorboard(folder: str) -> dict[str, list[tuple[int, float]]]:
             if tag in acc.Tags().get("scalars", [])}
 
 
+def read_csv_run(path: str, run: str) -> dict[str, list[tuple[int, float]]]:
+    """{tag: [(iteration, value), ...]} of `run` in a CSV written by `write_csv`."""
+    series: dict[str, list[tuple[int, float]]] = {}
+    runs = set()
+    with open(path, newline="", encoding="utf-8") as f:
+        for row in csv.DictReader(f):
+            runs.add(row["run"])
+            if row["run"] == run:
+                series.setdefault(row["tag"], []).append((int(row["iteration"]), float(row["value"])))
+    if not series:
+        raise SystemExit(f"curves: no run {run!r} in {path!r} (it holds {', '.join(sorted(runs)) or 'none'})")
+    return series
+
+
 def read_run(path: str) -> dict[str, list[tuple[int, float]]]:
+    base, hash_, run = path.partition("#")
+    if hash_ and base.endswith(".csv"):
+        if not os.path.exists(base):
+            raise SystemExit(f"curves: no such file or folder {base!r}")
+        return read_csv_run(base, run)
     if not os.path.exists(path):
         raise SystemExit(f"curves: no such file or folder {path!r}")
     series = read_tensorboard(path) if os.path.isdir(path) else read_console_log(path)
@@ -56,7 +78,18 @@ def read_run(path: str) -> dict[str, list[tuple[int, float]]]:
     return series
 
 
-def plot(runs: dict[str, dict], out: str, title: str = "") -> None:
+def running_mean(values: list[float], window: int) -> list[float]:
+    """Mean of the last `window` values at every point (fewer at the start)."""
+    out, total = [], 0.0
+    for i, v in enumerate(values):
+        total += v
+        if i >= window:
+            total -= values[i - window]
+        out.append(total / min(i + 1, window))
+    return out
+
+
+def plot(runs: dict[str, dict], out: str, title: str = "", smooth: int = 1) -> None:
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use("Agg")
@@ -67,9 +100,9 @@ def plot(runs: dict[str, dict], out: str, title: str = "") -> None:
     for ax, tag in zip(axes[0], tags):
         for label, series in runs.items():
             if tag in series:
-                its, values = zip(*series[tag])
-                ax.plot(its, values, label=label, linewidth=1.0)
-        ax.set_title(tag.split("/")[-1])
+                its, values = zip(*sorted(series[tag]))
+                ax.plot(its, running_mean(list(values), smooth), label=label, linewidth=1.0)
+        ax.set_title(tag.split("/")[-1] + (f" (mean of {smooth})" if smooth > 1 else ""))
         ax.set_xlabel("iteration")
         ax.grid(alpha=0.3)
     axes[0][0].legend()
@@ -90,7 +123,7 @@ def write_csv(runs: dict[str, dict], path: str) -> None:
 
 
 def main(argv: list[str]) -> int:
-    out, csv_path, title, runs = None, None, "", {}
+    out, csv_path, title, smooth, runs = None, None, "", 1, {}
     for arg in argv:
         key, sep, value = arg.partition("=")
         if not sep:
@@ -101,11 +134,16 @@ def main(argv: list[str]) -> int:
             csv_path = value
         elif key == "title":
             title = value
+        elif key == "smooth":
+            if not value.isdigit() or int(value) < 1:
+                raise SystemExit(f"curves: smooth is a window of iterations >= 1, got {value!r}")
+            smooth = int(value)
         else:
             runs[key] = read_run(value)
     if out is None or not runs:
-        raise SystemExit("usage: python tools/curves.py out=curves.png [csv=curves.csv] [title=...] label=path ...")
-    plot(runs, out, title)
+        raise SystemExit("usage: python tools/curves.py out=curves.png [csv=curves.csv] [title=...] [smooth=N] "
+                         "label=path ...")
+    plot(runs, out, title, smooth)
     if csv_path:
         write_csv(runs, csv_path)
     print(f"wrote {out}" + (f" and {csv_path}" if csv_path else ""))

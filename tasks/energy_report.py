@@ -8,6 +8,7 @@ rate x T; shrinking layers counted; auxiliary heads not); an MLP actor is counte
 from __future__ import annotations
 
 import csv
+import os
 import time
 
 import torch
@@ -72,7 +73,9 @@ def measure(path: str, num_envs: int, steps: int, device: str) -> dict:
             obs, _, _, _ = env.step(actor(obs))
     table = policy_energy(actor)
     ann_pj = table.ann_total_pj
-    row = {"checkpoint": path, "actor": "SNN" if spiking else "ANN", "final_T": table.timesteps if spiking else None,
+    run = train.run_name or os.path.basename(os.path.dirname(os.path.abspath(path)))
+    row = {"checkpoint": path, "run": run, "actor": "SNN" if spiking else "ANN",
+           "final_T": table.timesteps if spiking else None,
            "ann_energy_1e-6mJ": ann_pj / 1e3,
            "energy_1e-6mJ": (table.snn_total_pj if spiking else ann_pj) / 1e3,
            "saving_percent": table.saving_percent if spiking else 0.0,
@@ -81,6 +84,11 @@ def measure(path: str, num_envs: int, steps: int, device: str) -> dict:
            "inference_ms": 1e3 * inference_seconds(actor, obs)}
     row["table"] = table.format() if spiking else None
     return row
+
+
+def label(row: dict) -> str:
+    """'SNN T=1' or 'ANN (trained)': how the table and the chart name a measured policy."""
+    return f"SNN T={row['final_T']}" if row["actor"] == "SNN" else "ANN (trained)"
 
 
 def write_outputs(rows: list[dict], csv_path: str, png_path: str) -> None:
@@ -95,11 +103,13 @@ def write_outputs(rows: list[dict], csv_path: str, png_path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
-    labels = ["ANN"] + [f"SNN T={r['final_T']}" if r["actor"] == "SNN" else "ANN (trained)" for r in rows]
+    labels = ["ANN\n(same size)"] + [f"{label(r)}\n{r['run']}" for r in rows]
     values = [rows[0]["ann_energy_1e-6mJ"]] + [r["energy_1e-6mJ"] for r in rows]
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    bars = ax.bar(labels, values, color=["#777"] + ["#2a7" if r["actor"] == "SNN" else "#777" for r in rows])
-    ax.bar_label(bars, fmt="%.2f")
+    fig, ax = plt.subplots(figsize=(1.6 + 1.3 * len(labels), 4.2))
+    bars = ax.bar(range(len(labels)), values,
+                  color=["#777"] + ["#2a7" if r["actor"] == "SNN" else "#777" for r in rows])
+    ax.bar_label(bars, fmt="%.1f", fontsize=8)
+    ax.set_xticks(range(len(labels)), labels, fontsize=7, rotation=30, ha="right")
     ax.set_ylabel("energy per inference [x1e-6 mJ]")
     fig.tight_layout()
     fig.savefig(png_path, dpi=120)

@@ -52,3 +52,19 @@ def test_missing_run_is_a_clear_error(tmp_path):
     empty.write_text("nothing here\n")
     with pytest.raises(SystemExit, match="no training scalars"):
         curves.main([f"out={tmp_path / 'c.png'}", f"x={empty}"])
+
+
+def test_csv_run_of_an_earlier_plot_and_smoothing(tmp_path):
+    log = tmp_path / "train.log"
+    log.write_text(LOG)
+    first = tmp_path / "first.csv"
+    assert curves.main([f"out={tmp_path / 'a.png'}", f"csv={first}", f"old={log}"]) == 0
+    again = tmp_path / "again.csv"
+    assert curves.main([f"out={tmp_path / 'b.png'}", f"csv={again}", "smooth=2", f"old={first}#old"]) == 0
+    rows = [(r["tag"], int(r["iteration"]), float(r["value"])) for r in csv.DictReader(again.open())]
+    assert ("Episode_Reward/tracking_lin_vel", 3, 0.5) in rows  # the CSV keeps the raw values
+    assert curves.running_mean([0.0, 0.25, 0.5, 1.0], 2) == [0.0, 0.125, 0.375, 0.75]
+    with pytest.raises(SystemExit, match="no run 'new'.*holds old"):
+        curves.main([f"out={tmp_path / 'c.png'}", f"x={first}#new"])
+    with pytest.raises(SystemExit, match="smooth"):
+        curves.main([f"out={tmp_path / 'c.png'}", "smooth=0", f"x={log}"])

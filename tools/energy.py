@@ -35,19 +35,18 @@ def main(argv: list[str]) -> int:
             raise ConfigError(f"unknown key {unknown[0]!r}; keys: checkpoint, {', '.join(OPTIONS)}")
         opts = OmegaConf.to_container(OmegaConf.merge(OmegaConf.create(OPTIONS), tree))
         device = default_device() if opts["device"] == "auto" else opts["device"]
-        from tasks.energy_report import measure, write_outputs  # noqa: PLC0415
+        from tasks.energy_report import label, measure, write_outputs  # noqa: PLC0415
 
         rows = [measure(p, int(opts["num_envs"]), int(opts["steps"]), device) for p in paths]
     except (ConfigError, checkpoint.CheckpointError) as exc:
         print(f"energy.py: error: {exc}", file=sys.stderr)
         return 2
-    print(f"{'policy':<14}{'energy [x1e-6 mJ]':>18}{'vs ANN':>9}{'SOPs':>12}{'MACs':>10}{'1 inference [ms]':>18}")
-    print(f"{'ANN (same size)':<14}{rows[0]['ann_energy_1e-6mJ']:>18.3f}{'':>9}{'':>12}{'':>10}{'':>18}")
+    print(f"{'policy':<15}{'energy [x1e-6 mJ]':>18}{'vs ANN':>9}{'SOPs':>12}{'MACs':>10}{'1 inference [ms]':>18}  run")
+    print(f"{'ANN (same size)':<15}{rows[0]['ann_energy_1e-6mJ']:>18.3f}")
     for r in rows:
-        label = f"SNN T={r['final_T']}" if r["actor"] == "SNN" else "ANN (trained)"
         sops = "" if r["synaptic_ops"] is None else f"{r['synaptic_ops']:.0f}"
-        print(f"{label:<14}{r['energy_1e-6mJ']:>18.3f}{-r['saving_percent']:>8.1f}%{sops:>12}{r['macs']:>10.0f}"
-              f"{r['inference_ms']:>18.3f}")
+        print(f"{label(r):<15}{r['energy_1e-6mJ']:>18.3f}{-r['saving_percent']:>8.1f}%{sops:>12}{r['macs']:>10.0f}"
+              f"{r['inference_ms']:>18.3f}  {r['run']}")
     for r in rows:
         if r["table"]:
             print(f"\n{r['checkpoint']}\n{r['table']}")
