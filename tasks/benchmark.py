@@ -15,6 +15,8 @@ from __future__ import annotations
 import ast
 import time
 
+import numpy as np
+
 import torch
 import warp as wp
 
@@ -91,6 +93,25 @@ def raw_physics_stepper(env, torque_pool=None):
     return run
 
 
+def constraint_rows_report(env, step, samples: int = 8) -> str | None:
+    """How full MuJoCo Warp's constraint rows and contact slots run over `samples` env steps (host reads
+    after each step, outside the timings); None on C MuJoCo. Rows past njmax are dropped by the solver:
+    the contacts behind them do not push back, so this is the line to read when it warns of an overflow."""
+    data = getattr(env.solver, "mjw_data", None)
+    if data is None or not hasattr(data, "nefc"):
+        return None
+    rows, contacts = [], []
+    for _ in range(samples):
+        step()
+        rows.append(data.nefc.numpy().copy())
+        contacts.append(int(data.nacon.numpy()[0]))
+    rows = np.stack(rows)
+    over = int((rows > data.njmax).any(axis=0).sum())
+    return (f"constraint rows per env ({samples} steps): max {int(rows.max())}, 99th percentile "
+            f"{np.percentile(rows, 99):.0f}, mean {rows.mean():.1f} of njmax {data.njmax}; envs over it: {over} of "
+            f"{rows.shape[1]}; contacts in use: max {max(contacts):,} of {data.naconmax:,}")
+
+
 def main(argv: list[str]) -> int:
     opts, overrides = _parse(argv)
     n, steps, warmup = int(opts["num_envs"]), int(opts["steps"]), int(opts["warmup"])
@@ -112,6 +133,8 @@ def main(argv: list[str]) -> int:
     _time(env_step, warmup, dev)
     print(f"# {warmup} warm-up steps took {time.perf_counter() - t1:.1f} s", flush=True)
     env_s = _time(env_step, steps, dev)
+
+    rows_line = constraint_rows_report(env, env_step)
 
     # the env's own PD torques of 8 random-action steps, replayed one per policy step by the raw run
     torque_pool = []
@@ -152,6 +175,8 @@ def main(argv: list[str]) -> int:
         print(f"{label:<34}{1e3 * seconds / steps:>10.3f}{n * steps / seconds:>16,.0f}")
     print(f"env / raw physics (env torques replayed) time: {env_s / raw_s:.2f}x (target <= 1.3x); "
           f"/ torques held: {env_s / raw_rows[1][1]:.2f}x")
+    if rows_line:
+        print(rows_line)
     print(f"split (synchronised pass, {prof_steps} steps, total {1e3 * split_total / prof_steps:.3f} ms/step):")
     for key, value in env.timers.items():
         share = 100.0 * value / split_total if split_total > 0 else 0.0

@@ -97,3 +97,14 @@ def test_graph_training_without_cuda_runs_eagerly():
     action, graphed = _grads(model, obs, weights)
     assert torch.equal(action, eager_action) and len(model._training_graphs) == 0
     _assert_same(graphed, eager)
+
+
+def test_benchmark_mismatch_check_of_the_graphs_reads_zero_when_they_agree():
+    from warp_snn.benchmark import graph_mismatch
+
+    model = randomised_popsan(9, 4, (32, 16), 5, "cpu", seed=5)
+    model._training_graphs = TrainingGraphs(emulate=True)
+    obs, weights = torch.randn(64, 9) * 2, torch.randn(64, 4)
+    actions, grads = graph_mismatch(model, obs, weights)
+    assert actions <= 1e-6 and grads <= 1e-5 and model.graph_training is False
+    assert len(model._training_graphs) == 1  # the graphed path did run

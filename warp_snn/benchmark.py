@@ -64,6 +64,25 @@ def time_call(fn, device: torch.device, reps: int, warmup: int) -> float:
     return statistics.median(samples)
 
 
+def graph_mismatch(snn: PopSAN, obs: torch.Tensor, weights: torch.Tensor) -> tuple[float, float]:
+    """(max |action diff|, max |grad diff| / max |grad|) of graph_training against the eager warp path on
+    the same batch: the graphs' numbers must be the eager ones, or their timing means nothing."""
+    def run(graphed: bool):
+        snn.graph_training = graphed
+        for _ in range(3 if graphed else 1):  # capture, then replays
+            snn.zero_grad(set_to_none=True)
+            actions = snn(obs)
+            (actions * weights).sum().backward()
+        return actions.detach().clone(), [p.grad.detach().clone() for p in snn.parameters()]
+
+    eager_a, eager_g = run(False)
+    graph_a, graph_g = run(True)
+    snn.graph_training = False
+    scale = max(float(g.abs().max()) for g in eager_g)
+    grad_diff = max(float((a - b).abs().max()) for a, b in zip(eager_g, graph_g, strict=True))
+    return float((eager_a - graph_a).abs().max()), grad_diff / max(scale, 1e-30)
+
+
 def print_trace(label: str, fn, device: torch.device, reps: int = 10) -> None:
     """torch.profiler's per-op table of `reps` calls of `fn` (after 3 warm-up calls)."""
     from torch.profiler import ProfilerActivity, profile  # noqa: PLC0415
@@ -163,6 +182,8 @@ def main(argv: list[str]) -> int:
                     print(f"# training CUDA graph capture failed: {type(exc).__name__}: {exc}", flush=True)
                     t["fb graph"] = float("nan")
                 snn.graph_training = False
+                if t["fb graph"] == t["fb graph"]:  # not NaN: it ran
+                    mismatch = graph_mismatch(snn, obs, weights)
             r = {"fwd torch/warp": t["fwd torch"] / t["fwd warp"], "fwd warp/mlp": t["fwd warp"] / t["fwd mlp"],
                  "fb torch/warp": t["fb torch"] / t["fb warp"], "fb warp/mlp": t["fb warp"] / t["fb mlp"]}
             if use_graph:
@@ -170,4 +191,7 @@ def main(argv: list[str]) -> int:
                 r["fb torch/graph"] = t["fb torch"] / t["fb graph"]
             print(f"{batch:>6} {timesteps:>2} " + " ".join(f"{t[c] * 1e3:>10.3f}" for c in cols) + " | "
                   + " ".join(f"{r[k]:>15.2f}" for k in ratios), flush=True)
+            if use_graph and t["fb graph"] == t["fb graph"]:
+                print(f"# fb graph vs eager warp, batch {batch}, T={timesteps}: actions max |diff| {mismatch[0]:.3g}, "
+                      f"gradients max |diff| / max |grad| {mismatch[1]:.3g}", flush=True)
     return 0

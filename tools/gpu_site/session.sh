@@ -18,27 +18,34 @@ export PYTHONPATH=/root/site:$PWD/tools/gpu_site:$PWD PYTHONUNBUFFERED=1 WARP_CA
 quiet() { grep --line-buffered -v '^Module \|^Warp \|^   CUDA \|^   Devices:\|^     "\|^   Kernel cache:\|^     /'; }
 R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so it is copied flat below
 
-# name | task | extra arguments (max_iterations is each acceptance point). The PopSAN runs train at the fixed
-# 3e-4 of POPSAN_PPO_DEFAULTS (the adaptive runs of 2026-12-13 sat on the 1e-5 floor; their checkpoints are in
-# .devwheels/ckpt_2026-12-13, the MLP baseline of 500 iterations among them)
-RUNS="a1_flat_popsan_fixed|a1_flat|actor=popsan max_iterations=500
-a1_flat_shrink_t1_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 max_iterations=1500
-a1_flat_shrink_t1_noaux_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 aux_heads=false max_iterations=1500
-a1_flat_shrink_t2_fixed|a1_flat|actor=popsan stages=3 final_timesteps=2 max_iterations=1500
-a1_flat_shrink_t3_fixed|a1_flat|actor=popsan stages=3 final_timesteps=3 max_iterations=1500"
-# not this time (too long for one session's device time): a1 rough to 1500 and the humanoid to 1500 iterations
-#   a1_rough_popsan_fixed|a1|actor=popsan max_iterations=1500
-#   humanoid_popsan_fixed|humanoid|max_iterations=1500
+# name | task | extra arguments (max_iterations is each acceptance point). The PopSAN runs of 2026-12-14 (fixed
+# 3e-4, T = 5 and the three-stage ones) all plateaued at tracking ~0.3 with the action std stuck near 1
+# (docs/benchmarks.md): this list tries what might move it on A1 flat, beside the rough-terrain and humanoid
+# acceptance runs. Their checkpoints are in .devwheels/ckpt_2026-12-14 (carry them as .devwheels/ckpt to resume)
+RUNS="a1_flat_popsan_obsnorm|a1_flat|actor=popsan policy.obs_normalization=true max_iterations=500
+a1_flat_popsan_lr1e-3|a1_flat|actor=popsan ppo.learning_rate=1e-3 max_iterations=500
+a1_flat_popsan_ent1e-3|a1_flat|actor=popsan ppo.entropy_coef=1e-3 max_iterations=500
+a1_rough_popsan_fixed|a1|actor=popsan max_iterations=1500
+humanoid_popsan_fixed|humanoid|max_iterations=1500"
+# done on 2026-12-14 (H100), to resume only for longer curves:
+#   a1_flat_popsan_fixed|a1_flat|actor=popsan max_iterations=500                                   (500 reached)
+#   a1_flat_shrink_t1_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 max_iterations=1500     (643)
+#   a1_flat_shrink_t1_noaux_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 aux_heads=false max_iterations=1500 (751)
+#   a1_flat_shrink_t2_fixed|a1_flat|actor=popsan stages=3 final_timesteps=2 max_iterations=1500     (600)
+#   a1_flat_shrink_t3_fixed|a1_flat|actor=popsan stages=3 final_timesteps=3 max_iterations=1500     (567)
 RUNS=${RUNS_OVERRIDE:-$RUNS}
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ]; then
   # quick: the essentials in ~5 min, for a session with little device time left (no traces, fewer iterations)
   Q=0; [ "$PHASE" = quick ] && Q=1
-  # CUDA tests first: everything when TESTS=all, else those added or changed since the last full CUDA run;
-  # the training CUDA graphs' tests passing lets the trainings below use them
-  sel=${TESTS:-"heightfield and cuda or graph_training or graph_inference or never_synchronises"}
+  # CUDA tests first: the training CUDA graphs' (SNN kernels only: quick to compile), whose passing lets the
+  # train benchmark and the trainings below use them. The heightfield and env-graph tests compile MuJoCo Warp
+  # kernels the carried cache lacks (200 s were not enough on 2026-12-14): they run beside the trainings
+  # (train phase, TESTS_B). TESTS=all runs every CUDA test here instead.
+  sel=${TESTS:-"graph_training or graph_inference"}
   [ "$sel" = all ] && sel="cuda or tf32 or mismatched"
-  timeout 200 python -m pytest -q tests -k "$sel" 2>&1 | tail -60 > $OUT/tests_cuda.txt; tail -4 $OUT/tests_cuda.txt
+  timeout 240 python -m pytest -q -p no:cacheprovider tests -k "$sel" 2>&1 | tail -60 > $OUT/tests_cuda.txt
+  tail -4 $OUT/tests_cuda.txt
   tail -1 $OUT/tests_cuda.txt | grep -q " passed" && ! grep -q "FAILED tests/test_graph_training\|ERROR tests/test_graph" \
     $OUT/tests_cuda.txt && touch /root/graph_ok
   [ -f /root/graph_ok ] && echo "training CUDA graphs: tests passed"
@@ -78,6 +85,12 @@ if [ "$PHASE" = train ] || [ "$PHASE" = all ]; then
     b=$(basename $f); task=${b%%__*}; rest=${b#*__}; run=${rest%%__*}
     [ -d $R/$task/$run ] || { mkdir -p $R/$task/$run && cp $f $R/$task/$run/${rest#*__}; }
   done
+  # the CUDA tests that need long MuJoCo Warp compiles, once per machine, beside the trainings
+  if [ ! -f /root/tests_b_started ] && [ "${TESTS_B:-1}" != 0 ]; then
+    touch /root/tests_b_started
+    timeout $((TRAIN_S - 20)) python -m pytest -q -p no:cacheprovider tests \
+      -k "${TESTS_B_SEL:-heightfield and cuda or never_synchronises}" > $OUT/tests_cuda_b.txt 2>&1 &
+  fi
   while IFS='|' read -r name task args; do
     # single-stage PopSAN runs replay their PPO update from CUDA graphs once this machine's tests passed
     [ -f /root/graph_ok ] && [[ "$args" == *popsan* ]] && [[ "$args" != *stages=* ]] && args="$args policy.graph_training=true"
@@ -102,7 +115,9 @@ if [ "$PHASE" = train ] || [ "$PHASE" = all ]; then
     mkdir -p /root/pack/tb/$name && cp $d/events.out.tfevents* /root/pack/tb/$name/ 2>/dev/null
   done
   for f in $OUT/*.log; do echo "== $f"; tail -c 600 $f | tr '\r' '\n' | grep -v "^$" | tail -3; done
-  mv $OUT/*.log /root/pack/ 2>/dev/null
+  [ -f $OUT/tests_cuda_b.txt ] && { echo "== CUDA tests beside the trainings"; tail -5 $OUT/tests_cuda_b.txt; }
+  # the logs and every text output (bench ones included, in phase all) go into the one tar: at most 8 files back
+  mv $OUT/*.log $OUT/*.txt /root/pack/ 2>/dev/null
   tar -C /root/pack -cJf $OUT/logs_and_events.tar.xz . && rm -rf /root/pack
   ls -la $OUT
 fi
