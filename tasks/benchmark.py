@@ -3,9 +3,11 @@
 Measures, in one run and on one model:
   env   - `env.step(random actions)`: policy steps/s x num_envs (env steps/s);
   raw   - the same solver stepping the same state `decimation` times per policy step, nothing else
-          (no PD kernel, no contact export, no observations/rewards/resets), as a CUDA graph on the GPU,
-          from the state the env run left: once replaying the env's own PD torques of 8 random-action
-          steps, one set per policy step (the fair baseline), once with the last torques held;
+          (no PD kernel, no contact export, no observations/rewards/resets), as a CUDA graph on the GPU:
+          once from the env's own states and PD torques of 8 random-action steps, each policy step starting
+          from the state the env started that step from (the fair baseline: the same contact problems,
+          fallen robots included), once going on from where the env left with those torques replayed, once
+          with the last torques held;
   split - per-phase times from a second, synchronised pass (env.profile = True).
 Other key=value pairs are task overrides (dotted keys, e.g. rewards.torques=-2e-4).
 """
@@ -52,15 +54,20 @@ def _time(fn, steps: int, device) -> float:
     return time.perf_counter() - t0
 
 
-def raw_physics_stepper(env, torque_pool=None):
+def raw_physics_stepper(env, torque_pool=None, state_pool=None):
     """A callable doing `decimation` bare solver steps (with Newton's contact detection where the env uses
     it) on the env's model/state (a CUDA graph on GPU).
 
     With `torque_pool` (joint_f arrays), each call first loads the next one into the control, so the
-    torques change every policy step as they do in the env; without it the last torques are held."""
+    torques change every policy step as they do in the env; without it the last torques are held. With
+    `state_pool` ((joint_q, joint_qd) pairs, one per torque set) each call also starts from that state (two
+    device copies of a few hundred kB: noise against the substeps)."""
     solver, state, control, dt, dec = env.solver, env.state, env.control, env.sim_dt, env.decimation
 
-    def substeps(torques=None):
+    def substeps(torques=None, start=None):
+        if start is not None:
+            wp.copy(state.joint_q, start[0])
+            wp.copy(state.joint_qd, start[1])
         if torques is not None:
             wp.copy(control.joint_f, torques)
         for _ in range(dec):
@@ -69,15 +76,18 @@ def raw_physics_stepper(env, torque_pool=None):
             solver.step(state, state, control, env.contacts if env.collision is not None else None, dt)
 
     pool = list(torque_pool) if torque_pool else [None]
+    starts = list(state_pool) if state_pool else [None] * len(pool)
+    if len(starts) != len(pool):
+        raise ValueError(f"state_pool has {len(starts)} states for {len(pool)} torque sets")
     dev = env.wp_device
     k = [0]
     if dev.is_cuda and dev.is_mempool_enabled and env.cfg.sim.use_cuda_graph:
         graphs = []
         with wp.ScopedDevice(dev):
-            for torques in pool:
-                substeps(torques)
+            for torques, start in zip(pool, starts, strict=True):
+                substeps(torques, start)
                 with wp.ScopedCapture(device=dev) as cap:
-                    substeps(torques)
+                    substeps(torques, start)
                 graphs.append(cap.graph)
 
         def replay():
@@ -87,7 +97,7 @@ def raw_physics_stepper(env, torque_pool=None):
         return replay
 
     def run():
-        substeps(pool[k[0] % len(pool)])
+        substeps(pool[k[0] % len(pool)], starts[k[0] % len(pool)])
         k[0] += 1
 
     return run
@@ -98,7 +108,7 @@ def constraint_rows_report(env, step, samples: int = 8) -> str | None:
     after each step, outside the timings); None on C MuJoCo. Rows past njmax are dropped by the solver:
     the contacts behind them do not push back, so this is the line to read when it warns of an overflow."""
     data = getattr(env.solver, "mjw_data", None)
-    if data is None or not hasattr(data, "nefc"):
+    if env.backend != "warp" or data is None or not hasattr(data, "nefc"):
         return None
     rows, contacts = [], []
     for _ in range(samples):
@@ -136,19 +146,24 @@ def main(argv: list[str]) -> int:
 
     rows_line = constraint_rows_report(env, env_step)
 
-    # the env's own PD torques of 8 random-action steps, replayed one per policy step by the raw run
-    torque_pool = []
+    # the env's own states and PD torques of 8 random-action steps: the state each step started from
+    # and the torques of its last substep, replayed one pair per policy step by the raw runs
+    torque_pool, state_pool = [], []
     for _ in range(8):
+        state_pool.append((wp.clone(env.state.joint_q), wp.clone(env.state.joint_qd)))
         env_step()
         torque_pool.append(wp.clone(env.control.joint_f))
 
-    # raw stepping goes on from the state the env reached (a robot dropped with zero torques piles every
-    # foot and leg onto the ground: a harder contact problem than the env's). Two baselines: torques
-    # that change every policy step like the env's (the fair one), and the last torques held, an easier
-    # problem for the solver (the robots settle, its iterations stop early)
+    # Three baselines. From the env's own states with its torques: the same contact problems as the env's,
+    # robots falling and just reset included (the fair one). Going on from the state the env left with the
+    # torques replayed: no resets, so fallen robots stay down (a robot dropped with zero torques piles
+    # every foot and leg onto the ground). The last torques held: an easier problem for the solver (the
+    # robots settle, its iterations stop early)
     raw_rows = []
-    for label, torques in (("raw physics (env torques replayed)", torque_pool), ("raw physics (torques held)", None)):
-        raw = raw_physics_stepper(env, torques)
+    for label, torques, states in (("raw physics (env states+torques)", torque_pool, state_pool),
+                                   ("raw physics (env torques replayed)", torque_pool, None),
+                                   ("raw physics (torques held)", None, None)):
+        raw = raw_physics_stepper(env, torques, states)
         _time(raw, warmup, dev)
         raw_rows.append((label, _time(raw, steps, dev)))
     raw_s = raw_rows[0][1]
@@ -173,8 +188,9 @@ def main(argv: list[str]) -> int:
     print(f"{'env.step (random actions)':<34}{1e3 * env_s / steps:>10.3f}{n * steps / env_s:>16,.0f}")
     for label, seconds in raw_rows:
         print(f"{label:<34}{1e3 * seconds / steps:>10.3f}{n * steps / seconds:>16,.0f}")
-    print(f"env / raw physics (env torques replayed) time: {env_s / raw_s:.2f}x (target <= 1.3x); "
-          f"/ torques held: {env_s / raw_rows[1][1]:.2f}x")
+    print(f"env / raw physics (env states+torques) time: {env_s / raw_s:.2f}x (target <= 1.3x); "
+          f"/ torques replayed from where the env left: {env_s / raw_rows[1][1]:.2f}x; "
+          f"/ torques held: {env_s / raw_rows[2][1]:.2f}x")
     if rows_line:
         print(rows_line)
     print(f"split (synchronised pass, {prof_steps} steps, total {1e3 * split_total / prof_steps:.3f} ms/step):")

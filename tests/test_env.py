@@ -116,6 +116,27 @@ def test_shifted_episodes_are_left_out_of_the_episode_means(env):
     assert extras["log"]["Episode_Reward/tracking_lin_vel"] > 0  # the standing robot tracked some command
 
 
+def test_raw_physics_baseline_restarts_from_the_env_states(env):
+    from tasks.benchmark import constraint_rows_report, raw_physics_stepper
+
+    assert constraint_rows_report(env, lambda: None) is None  # C MuJoCo: no MuJoCo Warp rows to report
+    env.reset()
+    env.step(torch.rand(N, 12) - 0.5)
+    start = (wp.clone(env.state.joint_q), wp.clone(env.state.joint_qd))
+    env.step(torch.rand(N, 12) - 0.5)
+    torques = wp.clone(env.control.joint_f)
+    raw = raw_physics_stepper(env, [torques], [start])
+    ends = []
+    for _ in range(2):  # each call starts over from `start`: the same end state twice
+        raw()
+        ends.append(env.state.joint_q.numpy().copy())
+    np.testing.assert_array_equal(ends[0], ends[1])
+    assert np.abs(ends[0] - start[0].numpy()).max() > 1e-6  # and it did step
+    with pytest.raises(ValueError, match="2 states for 1 torque sets"):
+        raw_physics_stepper(env, [torques], [start, start])
+    env.reset()
+
+
 def _reward_inputs(env, rng):
     """Write a crafted state into the env buffers; return the numpy copies used by the reference."""
     n, a = env.num_envs, env.num_actions
@@ -502,15 +523,17 @@ def test_mujoco_warp_has_a_constraint_row_for_every_contact_slot(task):
     assert constraint_rows("elliptic", 10, 6) == 36
 
 
-def test_env_benchmark_prints_both_raw_baselines(capsys):
+def test_env_benchmark_prints_every_raw_baseline(capsys):
     from tasks import benchmark
 
     assert benchmark.main(["task=a1_flat", "num_envs=4", "steps=3", "warmup=1", "device=cpu"]) == 0
     out = capsys.readouterr().out
-    assert "raw physics (env torques replayed)" in out and "raw physics (torques held)" in out
+    for row in ("raw physics (env states+torques)", "raw physics (env torques replayed)", "raw physics (torques held)"):
+        assert row in out
     (line,) = [row for row in out.splitlines() if row.startswith("env / raw physics")]
     ratios = [float(x) for x in re.findall(r":\s*([0-9.]+)x", line)]
-    assert len(ratios) == 2 and all(r > 0 for r in ratios)
+    assert len(ratios) == 3 and all(r > 0 for r in ratios)
+    assert "constraint rows per env" not in out  # C MuJoCo here: no MuJoCo Warp rows
 
 
 ROUGH_SMALL = {"terrain.num_rows": 2, "terrain.num_cols": 2, "terrain.max_init_terrain_level": 0}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import glob
 import os
+import re
 import shutil
 
 import pytest
@@ -218,3 +219,35 @@ def test_energy_tool_prints_table_and_writes_outputs(run_dir, tmp_path, capsys):
     assert float(row["energy_1e-6mJ"]) < float(row["ann_energy_1e-6mJ"]) * 10
     assert os.path.getsize(png) > 5_000
     assert load_tool("energy").main(["num_envs=2"]) == 2
+
+
+def test_distill_probe_fits_a_popsan_to_the_teacher(run_dir, capsys):
+    profile = load_tool("profile")
+    assert profile.main(["distill", f"checkpoint={run_dir}", "num_envs=4", "steps=60", "noisy_steps=30",
+                         "epochs=30", "lr=3e-3", "batch=64", "timesteps=3"]) == 0
+    out = capsys.readouterr().out
+    teacher = re.search(r"^teacher +tracking_lin_vel per step ([\d.]+), resets (\d+)", out, re.M)
+    student = re.search(r"^PopSAN student +tracking_lin_vel per step ([\d.]+), resets (\d+), held-out R\^2 (-?[\d.]+)",
+                        out, re.M)
+    assert teacher and student, out
+    assert 0.0 <= float(teacher.group(1)) <= 1.0 and 0.0 <= float(student.group(1)) <= 1.0
+    assert float(student.group(3)) <= 1.0 and "4 envs" in out and "360 samples" in out
+    with pytest.raises(SystemExit, match="unknown options"):
+        profile.main(["distill", f"checkpoint={run_dir}", "epoch=3"])
+    with pytest.raises(SystemExit, match="checkpoint=.* is required"):
+        profile.main(["distill"])
+
+
+def test_distill_fit_makes_a_popsan_follow_a_smooth_policy():
+    from tasks.distill_probe import Student, fit
+    from warp_snn import PopSAN
+
+    gen = torch.Generator().manual_seed(0)
+    obs = torch.randn(2000, 9, generator=gen)
+    actions = torch.tanh(obs @ torch.randn(9, 4, generator=gen) / 2)
+
+    def r2(epochs):
+        student = Student(PopSAN(9, 4, hidden_dims=(64, 32), timesteps=5, backend="torch"), None, None)
+        return fit(student, obs, actions, epochs, 3e-3, 64, torch.Generator().manual_seed(1))
+
+    assert r2(0) < 0.1 and r2(30) > 0.9
