@@ -61,10 +61,10 @@ if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ]; then
     | quiet > $OUT/train_a1.txt
   grep "^# \|per iteration" $OUT/train_a1.txt | tail -8
   timeout 90 python tools/profile.py env task=a1 num_envs=4096 steps=100 2>&1 | quiet > $OUT/env_a1.txt
-  tail -12 $OUT/env_a1.txt
+  tail -14 $OUT/env_a1.txt
   # the same with MuJoCo Warp's own heightfield contacts (the default before 2026-12-14: impossible depths)
   timeout 80 python tools/profile.py env task=a1 num_envs=4096 steps=100 sim.contacts=mujoco 2>&1 | quiet > $OUT/env_a1_mjc.txt
-  tail -6 $OUT/env_a1_mjc.txt
+  tail -8 $OUT/env_a1_mjc.txt
 fi
 
 if [ "$PHASE" = extra ]; then
