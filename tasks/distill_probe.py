@@ -25,9 +25,9 @@ OPTIONS = {"checkpoint": None, "num_envs": 64, "steps": 400, "noisy_steps": 300,
            "device": "cpu", "seed": 0}
 
 
-def rollout(env, policy, steps: int, teacher=None, noise: float = 0.0, skip: int = 50):
+def rollout(env, policy, steps: int, collect: bool = False, noise: float = 0.0, skip: int = 50):
     """Steps the env with `policy` (plus Gaussian noise); returns (mean per-step tracking term after `skip`
-    steps, resets, and the (observations, teacher actions) seen when `teacher` is given)."""
+    steps, resets, and with `collect` the (observations, noise-free policy actions) it saw)."""
     from .rewards import REWARD_TERMS  # noqa: PLC0415
 
     col = REWARD_TERMS.index("tracking_lin_vel")
@@ -40,10 +40,10 @@ def rollout(env, policy, steps: int, teacher=None, noise: float = 0.0, skip: int
     obs = env.get_observations()
     with torch.inference_mode():
         for k in range(steps):
-            if teacher is not None:
-                obs_seen.append(obs["policy"].clone())
-                actions_seen.append(teacher(obs).clone())
             actions = policy(obs)
+            if collect:
+                obs_seen.append(obs["policy"].clone())
+                actions_seen.append(actions.clone())
             if noise > 0.0:
                 actions = actions + noise * torch.randn_like(actions)
             obs, _, done, _ = env.step(actions)
@@ -51,7 +51,7 @@ def rollout(env, policy, steps: int, teacher=None, noise: float = 0.0, skip: int
             if k >= min(skip, steps // 2):  # past the stand-up after the reset
                 tracked.append(values[:, col].mean() / weight)
     mean = float(torch.stack(tracked).mean()) if tracked else float("nan")
-    data = (torch.cat(obs_seen), torch.cat(actions_seen)) if teacher is not None else None
+    data = (torch.cat(obs_seen), torch.cat(actions_seen)) if collect else None
     return mean, resets, data
 
 
@@ -114,12 +114,12 @@ def main(argv: list[str]) -> int:
     gen = torch.Generator().manual_seed(int(opts["seed"]))
 
     t0 = time.perf_counter()
-    track, resets, (x, y) = rollout(env, teacher, int(opts["steps"]), teacher=teacher)
+    track, resets, (x, y) = rollout(env, teacher, int(opts["steps"]), collect=True)
     print(f"# teacher {path} ({train.actor}) on {train.task}, {env.num_envs} envs on {device}")
     print(f"teacher               tracking_lin_vel per step {track:.3f}, resets {resets}")
     noise = float(opts["noise"])
     if int(opts["noisy_steps"]) > 0:
-        track, resets, (x2, y2) = rollout(env, teacher, int(opts["noisy_steps"]), teacher=teacher, noise=noise)
+        track, resets, (x2, y2) = rollout(env, teacher, int(opts["noisy_steps"]), collect=True, noise=noise)
         print(f"teacher + noise {noise:<5g} tracking_lin_vel per step {track:.3f}, resets {resets}")
         x, y = torch.cat([x, x2]), torch.cat([y, y2])
     p = train.policy
