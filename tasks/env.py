@@ -889,7 +889,8 @@ class LocomotionEnv:
 
     def _log_episodes(self) -> None:
         """extras["log"]: per-term mean episode sums (per second) of the episodes that ended; device tensors.
-        Episodes that began from a shifted step counter (`episode_length_buf` set from outside) are left out."""
+        Episodes that began from a shifted step counter (`episode_length_buf` set from outside) are left out;
+        extras["whole_episodes"] (N,) marks the envs whose episode ended whole this step."""
         done = self.reset_buf * (1.0 - self._partial_episode)
         self._partial_episode *= 1.0 - self.reset_buf
         count = done.sum()
@@ -908,7 +909,8 @@ class LocomotionEnv:
             log["Curriculum/terrain_level"] = self.curriculum.mean_level()
         self.counts.zero_()
         self.nan_actions.zero_()
-        self.extras = {"time_outs": self.time_out_buf if self.cfg.env.send_timeouts else None, "log": log}
+        self.extras = {"time_outs": self.time_out_buf if self.cfg.env.send_timeouts else None, "log": log,
+                       "whole_episodes": done}
         if self.extras["time_outs"] is None:
             del self.extras["time_outs"]
 

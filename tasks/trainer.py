@@ -78,13 +78,7 @@ class EpisodeStats:
         self.device = device
         self.returns = torch.zeros(num_envs, device=device)
         self.lengths = torch.zeros(num_envs, device=device)
-        self.partial = torch.zeros(num_envs, device=device)
         self.reset_window()
-
-    def mark_partial(self, started_late: torch.Tensor) -> None:
-        """Leave out of the means the running episodes of these envs (their step counters were shifted by
-        init_at_random_ep_len, and their returns count from now: part of an episode, not a whole one)."""
-        self.partial.copy_(started_late.to(self.partial.dtype))
 
     def reset_window(self) -> None:
         self.done_return = torch.zeros((), device=self.device)
@@ -97,12 +91,12 @@ class EpisodeStats:
         self.returns += rewards
         self.lengths += 1
         done = dones.to(self.returns.dtype)
-        whole = done * (1.0 - self.partial)
+        # the env marks the episodes that ran from a reset (not from a counter shifted by init_at_random_ep_len)
+        whole = extras.get("whole_episodes", done).to(self.returns.dtype)
         self.done_return += (self.returns * whole).sum()
         self.done_length += (self.lengths * whole).sum()
         self.done_count += whole.sum()
         keep = 1.0 - done
-        self.partial *= keep
         self.returns *= keep
         self.lengths *= keep
         for key, value in extras.get("log", {}).items():
@@ -248,8 +242,6 @@ class Trainer:
         obs = env.get_observations().to(self.device)
         self.alg.train_mode()
         stats = EpisodeStats(env.num_envs, self.device)
-        if self.train.init_at_random_ep_len:
-            stats.mark_partial(env.episode_length_buf > 0)
         start_it, wall_start = self.iteration, time.perf_counter()
         while self.iteration < total:
             t0 = time.perf_counter()

@@ -107,11 +107,13 @@ def test_shifted_episodes_are_left_out_of_the_episode_means(env):
         if done[1]:
             break
     assert done[1] and not done[[0, 2, 3]].any(), "env 1 times out after 5 more steps"
+    assert not extras["whole_episodes"].any()  # its episode began part-way
     for key, value in before.items():  # its part of an episode did not move the means
         torch.testing.assert_close(extras["log"][key], value, equal_nan=True)
     env._episode_length_t[2] = int(env.max_episode_length)  # a whole episode's last step (no shift mark)
     _, _, done, extras = env.step(zeros)
     assert done[2] and not done[1]
+    assert extras["whole_episodes"].tolist() == [0.0, 0.0, 1.0, 0.0]
     assert torch.isfinite(extras["log"]["Episode_Reward/tracking_lin_vel"])
     assert extras["log"]["Episode_Reward/tracking_lin_vel"] > 0  # the standing robot tracked some command
 

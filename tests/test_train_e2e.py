@@ -91,13 +91,16 @@ def test_episodes_begun_from_shifted_counters_are_left_out_of_the_means():
     from tasks.trainer import EpisodeStats
 
     stats = EpisodeStats(3, "cpu")
-    stats.mark_partial(torch.tensor([False, True, True]))
-    ones, log = torch.ones(3), {"log": {}}
-    stats.step(ones, torch.tensor([1, 1, 0]), log)  # env 0 ends a whole episode, env 1 a partial one
-    stats.step(2 * ones, torch.tensor([0, 0, 1]), log)  # env 2: partial
+    ones = torch.ones(3)
+
+    def extras(whole):  # the env's mark of the episodes that ran whole (envs 1 and 2 began part-way)
+        return {"log": {}, "whole_episodes": torch.tensor(whole, dtype=torch.float32)}
+
+    stats.step(ones, torch.tensor([1, 1, 0]), extras([1, 0, 0]))  # env 0 ends a whole episode, env 1 a partial one
+    stats.step(2 * ones, torch.tensor([0, 0, 1]), extras([0, 0, 0]))  # env 2: partial
     assert stats.summary() == {"Train/mean_reward": 1.0, "Train/mean_episode_length": 1.0}
     stats.reset_window()
-    stats.step(ones, torch.tensor([0, 1, 0]), log)  # env 1's second episode is whole: rewards 2 + 1
+    stats.step(ones, torch.tensor([0, 1, 0]), extras([0, 1, 0]))  # env 1's second episode is whole: rewards 2 + 1
     assert stats.summary() == {"Train/mean_reward": 3.0, "Train/mean_episode_length": 2.0}
     stats.reset_window()
     stats.step(ones, torch.tensor([0, 0, 0]), {"log": {"Episode_Reward/x": torch.tensor(float("nan"))}})

@@ -182,8 +182,7 @@ def main(argv: list[str]) -> int:
                     print(f"# training CUDA graph capture failed: {type(exc).__name__}: {exc}", flush=True)
                     t["fb graph"] = float("nan")
                 snn.graph_training = False
-                if t["fb graph"] == t["fb graph"]:  # not NaN: it ran
-                    mismatch = graph_mismatch(snn, obs, weights)
+                mismatch = graph_mismatch(snn, obs, weights) if t["fb graph"] == t["fb graph"] else None  # ran
             r = {"fwd torch/warp": t["fwd torch"] / t["fwd warp"], "fwd warp/mlp": t["fwd warp"] / t["fwd mlp"],
                  "fb torch/warp": t["fb torch"] / t["fb warp"], "fb warp/mlp": t["fb warp"] / t["fb mlp"]}
             if use_graph:
@@ -191,7 +190,7 @@ def main(argv: list[str]) -> int:
                 r["fb torch/graph"] = t["fb torch"] / t["fb graph"]
             print(f"{batch:>6} {timesteps:>2} " + " ".join(f"{t[c] * 1e3:>10.3f}" for c in cols) + " | "
                   + " ".join(f"{r[k]:>15.2f}" for k in ratios), flush=True)
-            if use_graph and t["fb graph"] == t["fb graph"]:
+            if use_graph and mismatch is not None:
                 print(f"# fb graph vs eager warp, batch {batch}, T={timesteps}: actions max |diff| {mismatch[0]:.3g}, "
                       f"gradients max |diff| / max |grad| {mismatch[1]:.3g}", flush=True)
     return 0
