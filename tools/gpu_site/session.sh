@@ -24,9 +24,13 @@ R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so
 # acceptance runs. Their checkpoints are in .devwheels/ckpt_2026-12-14 (carry them as .devwheels/ckpt to resume)
 RUNS="a1_flat_popsan_obsnorm|a1_flat|actor=popsan policy.obs_normalization=true max_iterations=500
 a1_flat_popsan_lr1e-3|a1_flat|actor=popsan ppo.learning_rate=1e-3 max_iterations=500
-a1_flat_popsan_ent1e-3|a1_flat|actor=popsan ppo.entropy_coef=1e-3 max_iterations=500
 a1_rough_popsan_fixed|a1|actor=popsan max_iterations=1500
-humanoid_popsan_fixed|humanoid|max_iterations=1500"
+a1_rough_mlp|a1|actor=mlp max_iterations=1500
+humanoid_popsan|humanoid|max_iterations=1500"
+# humanoid_popsan goes on from the 2026-12-13 checkpoint (636 iterations, carried as .devwheels/ckpt/...); a1_rough_mlp
+# checks the env's rough-terrain curriculum with the actor PPO is known to train. A rolled-out PopSAN of the fixed-rate
+# run tracks as well deterministically as with its std ~1 noise (0.400 vs 0.393, CPU), so lowering the entropy
+# (ppo.entropy_coef=1e-3) was dropped from the list.
 # done on 2026-12-14 (H100), to resume only for longer curves:
 #   a1_flat_popsan_fixed|a1_flat|actor=popsan max_iterations=500                                   (500 reached)
 #   a1_flat_shrink_t1_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 max_iterations=1500     (643)
@@ -101,23 +105,19 @@ if [ "$PHASE" = train ] || [ "$PHASE" = all ]; then
     OMP_NUM_THREADS=2 timeout -k 30 $TRAIN_S python tools/train.py $what >> $OUT/$name.log 2>&1 &
   done <<< "$RUNS"
   wait
-  # what comes back: at most ~8 files of at most ~20 MB, flat. The last checkpoint of each run as
-  # <task>__<run>__model_N.pt (split in 9 MB parts when larger: cat them back together), and one tar of the
-  # console logs and TensorBoard events
+  # what comes back: at most 8 files of at most 16 MiB, 64 MiB together, so everything (the last checkpoint of each
+  # run as <task>__<run>__model_N.pt, the console logs, the TensorBoard events, the bench outputs) goes into one
+  # gzipped tar split in 15 MB parts: `cat pack.tgz.part.* | tar -xz` here
   mkdir -p /root/pack
   for d in $R/*/*; do
     name=$(basename $(dirname $d))__$(basename $d)
     last=$(ls $d/model_*.pt 2>/dev/null | sort -V | tail -1)
-    if [ -n "$last" ]; then
-      if [ $(stat -c %s $last) -gt 18000000 ]; then split -b 9M $last $OUT/${name}__$(basename $last).part.
-      else cp $last $OUT/${name}__$(basename $last); fi
-    fi
+    [ -n "$last" ] && cp $last /root/pack/${name}__$(basename $last)
     mkdir -p /root/pack/tb/$name && cp $d/events.out.tfevents* /root/pack/tb/$name/ 2>/dev/null
   done
   for f in $OUT/*.log; do echo "== $f"; tail -c 600 $f | tr '\r' '\n' | grep -v "^$" | tail -3; done
   [ -f $OUT/tests_cuda_b.txt ] && { echo "== CUDA tests beside the trainings"; tail -5 $OUT/tests_cuda_b.txt; }
-  # the logs and every text output (bench ones included, in phase all) go into the one tar: at most 8 files back
   mv $OUT/*.log $OUT/*.txt /root/pack/ 2>/dev/null
-  tar -C /root/pack -cJf $OUT/logs_and_events.tar.xz . && rm -rf /root/pack
+  tar -C /root/pack -cf - . | gzip -1 | split -b 15M - $OUT/pack.tgz.part. && rm -rf /root/pack
   ls -la $OUT
 fi
