@@ -7,6 +7,7 @@
 #                                                          the call's start: no idle gap for the pool to reclaim)
 #        bash tools/gpu_site/session.sh extra             (train benchmark at 16384 envs, env of the other robots)
 #        bash tools/gpu_site/session.sh quick             (the bench's essentials in ~5 min)
+#        bash tools/gpu_site/session.sh snn               (graph tests + SNN benchmark, ~2 min)
 # A training goes on from, in this order: its run folder under /root/runs (an earlier call on this machine),
 # or a checkpoint carried in .devwheels/ckpt/<task>__<stamp>_<run>__model_N.pt (one that came back in $OUT).
 set -u
@@ -44,9 +45,10 @@ humanoid_popsan|humanoid|max_iterations=1500"
 #   a1_flat_shrink_t3_fixed|a1_flat|actor=popsan stages=3 final_timesteps=3 max_iterations=1500     (567)
 RUNS=${RUNS_OVERRIDE:-$RUNS}
 
-if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ]; then
-  # quick: the essentials in ~5 min, for a session with little device time left (no traces, fewer iterations)
-  Q=0; [ "$PHASE" = quick ] && Q=1
+if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ] || [ "$PHASE" = snn ]; then
+  # quick: the essentials in ~5 min, for a session with little device time left (no traces, fewer iterations);
+  # snn: only the graph tests and the SNN benchmark (~2 min), the trainings' gate
+  Q=0; [ "$PHASE" = quick ] || [ "$PHASE" = snn ] && Q=1
   # CUDA tests first: the training CUDA graphs' (SNN kernels only: quick to compile), whose passing lets the
   # train benchmark and the trainings below use them. The heightfield and env-graph tests compile MuJoCo Warp
   # kernels the carried cache lacks (200 s were not enough on 2026-12-14): they run beside the trainings
@@ -66,14 +68,16 @@ if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ]; then
     grep -A2 "^ batch" $OUT/snn_rough.txt
   fi
   G=""; [ -f /root/graph_ok ] && G="policy.graph_training=true"
-  timeout 200 python tools/profile.py train task=a1 num_envs=4096 iterations=$ITS trace=$TRACE kernels=$TRACE $G 2>&1 \
-    | quiet > $OUT/train_a1.txt
-  grep "^# \|per iteration" $OUT/train_a1.txt | tail -8
-  timeout 90 python tools/profile.py env task=a1 num_envs=4096 steps=100 2>&1 | quiet > $OUT/env_a1.txt
-  tail -14 $OUT/env_a1.txt
-  # the same with MuJoCo Warp's own heightfield contacts (the default before 2026-12-14: impossible depths)
-  timeout 80 python tools/profile.py env task=a1 num_envs=4096 steps=100 sim.contacts=mujoco 2>&1 | quiet > $OUT/env_a1_mjc.txt
-  tail -8 $OUT/env_a1_mjc.txt
+  if [ "$PHASE" != snn ]; then
+    timeout 200 python tools/profile.py train task=a1 num_envs=4096 iterations=$ITS trace=$TRACE kernels=$TRACE $G 2>&1 \
+      | quiet > $OUT/train_a1.txt
+    grep "^# \|per iteration" $OUT/train_a1.txt | tail -8
+    timeout 90 python tools/profile.py env task=a1 num_envs=4096 steps=100 2>&1 | quiet > $OUT/env_a1.txt
+    tail -14 $OUT/env_a1.txt
+    # the same with MuJoCo Warp's own heightfield contacts (the default before 2026-12-14: impossible depths)
+    timeout 80 python tools/profile.py env task=a1 num_envs=4096 steps=100 sim.contacts=mujoco 2>&1 | quiet > $OUT/env_a1_mjc.txt
+    tail -8 $OUT/env_a1_mjc.txt
+  fi
 fi
 
 if [ "$PHASE" = extra ]; then
