@@ -682,6 +682,21 @@ class LocomotionEnv:
             self._post_physics()
         return self.get_observations(), self.rew_buf, self.reset_buf, self.extras
 
+    def state_dict(self) -> dict:
+        """What a checkpoint keeps of the env beyond its config: the terrain curriculum's levels (empty on a
+        plane). The rest (robot states, commands, episode counters) restarts on resume like a fresh run's."""
+        return {"curriculum": self.curriculum.state_dict()} if self.curriculum is not None else {}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore `state_dict()` and reset every env, so that each robot starts from its restored
+        level's origin (the curriculum measures the distance walked from there)."""
+        if "curriculum" in state:
+            if self.curriculum is None:
+                raise ValueError("the env state holds terrain-curriculum levels, but this env has no curriculum "
+                                 "(a plane task?)")
+            self.curriculum.load_state_dict(state["curriculum"])
+        self.reset()
+
     def reset(self) -> tuple[TensorDict, dict]:
         """Reset all envs (also done at construction). Restarts the random streams, so the same seed
         and the same actions give the same trajectory after every reset()."""

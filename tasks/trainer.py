@@ -157,6 +157,8 @@ def init_distributed(train: TrainCfg) -> dict | None:
 
 
 class Trainer:
+    EPISODE_MEANS = ("Train/mean_reward", "Train/mean_episode_length", "Episode_Reward/")
+
     def __init__(self, train: TrainCfg, task_cfg, env, log_dir: str | None, resume_payload: dict | None = None,
                  multi_gpu: dict | None = None):
         self.train, self.task_cfg, self.env = train, task_cfg, env
@@ -173,6 +175,9 @@ class Trainer:
         if resume_payload is not None:
             self.alg.load(resume_payload, None, strict=True)
             self.iteration = int(resume_payload["iter"])
+            # the curriculum levels (checkpoints from before 2026-12-14 have none: levels start afresh)
+            if resume_payload.get("env_state") is not None and hasattr(env, "load_state_dict"):
+                env.load_state_dict(resume_payload["env_state"])
         if multi_gpu is not None:
             self.alg.broadcast_parameters()
         self.writer = None
@@ -183,6 +188,7 @@ class Trainer:
             self.writer = SummaryWriter(log_dir=log_dir, flush_secs=10)
         self.last_checkpoint: str | None = None
         self.stop_requested = False
+        self._quiet_until = 0  # iterations up to this one log no episode means (set by learn after a resume)
 
     def request_stop(self, *_) -> None:
         """Finish the current iteration, write a checkpoint and return from `learn` (a signal handler)."""
@@ -224,6 +230,8 @@ class Trainer:
         payload["iter"] = self.iteration
         payload["config"] = self.config_dict()
         payload["infos"] = {"obs_dim": self.actor.obs_dim, "num_actions": self.env.num_actions}
+        if hasattr(self.env, "state_dict"):  # rank 0's curriculum levels; every rank resumes from them
+            payload["env_state"] = self.env.state_dict()
         path = os.path.join(self.log_dir, f"model_{self.iteration}.pt")
         checkpoint.save_atomic(payload, path)
         self.last_checkpoint = path
@@ -243,6 +251,13 @@ class Trainer:
         self.alg.train_mode()
         stats = EpisodeStats(env.num_envs, self.device)
         start_it, wall_start = self.iteration, time.perf_counter()
+        # After a resume every env restarts part-way into an episode (those are left out), so for one episode
+        # length only the whole episodes that ended early, the failures, could be logged: a dip in every
+        # curve that is not the policy. From then on time-outs end at their steady rate (the partial episodes'
+        # ends were spread evenly), so episode means are logged again after one episode length.
+        self._quiet_until = start_it
+        if start_it > 0 and self.train.init_at_random_ep_len:
+            self._quiet_until += math.ceil(int(env.max_episode_length) / steps)
         while self.iteration < total:
             t0 = time.perf_counter()
             with torch.inference_mode():
@@ -277,6 +292,8 @@ class Trainer:
 
     def _log(self, losses, stats, collect, learn, steps, start_it, total, wall_start) -> None:
         scalars = stats.summary()
+        if self.iteration <= self._quiet_until:
+            scalars = {k: v for k, v in scalars.items() if not k.startswith(self.EPISODE_MEANS)}
         fps = steps * self.env.num_envs / (collect + learn)
         scalars.update({f"Loss/{k}": float(v) for k, v in losses.items()})
         scalars["Loss/learning_rate"] = float(self.alg.learning_rate)

@@ -118,3 +118,32 @@ def test_update_on_cuda_stays_on_device(terrain):
     ids = torch.arange(0, 64, 3, device="cuda:0")
     cur.update(ids, torch.full((len(ids),), 3.0, device="cuda:0"), torch.zeros(len(ids), device="cuda:0"))
     assert cur.levels.is_cuda and cur.env_origins.is_cuda and cur.mean_level().is_cuda
+
+
+def test_state_round_trip_restores_levels_origins_and_random_stream(terrain):
+    run = TerrainCurriculum(terrain, 16, max_init_level=3, seed=1)
+    ids = torch.arange(16)
+    run.update(ids, torch.full((16,), 3.0), torch.zeros(16))  # everyone walked a whole tile: up one level
+    state = run.state_dict()
+    resumed = TerrainCurriculum(terrain, 16, max_init_level=3, seed=2)  # a different initial draw
+    origins_view = resumed.env_origins
+    resumed.load_state_dict(state)
+    assert torch.equal(resumed.levels, run.levels)
+    assert torch.equal(resumed.env_origins, run.env_origins) and resumed.env_origins is origins_view
+    # the same random stream from here on: envs past the top level are sent to the same random levels
+    top = torch.full((16,), 10.0)
+    run.levels.fill_(terrain.num_rows - 1)
+    resumed.levels.fill_(terrain.num_rows - 1)
+    run.update(ids, top, torch.zeros(16))
+    resumed.update(ids, top, torch.zeros(16))
+    assert torch.equal(resumed.levels, run.levels)
+
+
+def test_state_of_another_size_or_range_is_refused(terrain):
+    cur = TerrainCurriculum(terrain, 8, max_init_level=2)
+    with pytest.raises(ValueError, match="shape"):
+        cur.load_state_dict(TerrainCurriculum(terrain, 4, max_init_level=2).state_dict())
+    bad = cur.state_dict()
+    bad["levels"] = torch.full((8,), terrain.num_rows)
+    with pytest.raises(ValueError, match="outside"):
+        cur.load_state_dict(bad)

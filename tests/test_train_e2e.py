@@ -29,6 +29,7 @@ def test_training_writes_checkpoints_with_full_state(run_dir):
     payload = torch.load(os.path.join(run_dir, "model_2.pt"), weights_only=False)
     assert payload["iter"] == 2
     assert {"actor_state_dict", "critic_state_dict", "optimizer_state_dict", "config"} <= set(payload)
+    assert payload["env_state"] == {}  # a plane: no curriculum to keep
     assert payload["config"]["train"]["num_envs"] == 8
     assert payload["config"]["task"]["env"]["num_envs"] == 8
     assert "mlp.encoder_mean" in payload["actor_state_dict"]  # the PopSAN actor
@@ -254,3 +255,49 @@ def test_distill_fit_makes_a_popsan_follow_a_smooth_policy():
         return fit(student, obs, actions, epochs, 3e-3, 64, torch.Generator().manual_seed(1))
 
     assert r2(0) < 0.1 and r2(30) > 0.9
+
+
+def test_resume_restores_the_terrain_curriculum(tmp_path):
+    """A rough-terrain run's checkpoint keeps the curriculum levels; the resumed env starts from them."""
+    import warnings
+
+    from tasks.cli import parse_train_args
+    from tasks.env import LocomotionEnv
+    from tasks.trainer import Trainer
+
+    rough = ["task=a1", "num_envs=4", "device=cpu", "ppo.num_steps_per_env=2", "policy.actor_hidden_dims=[16]",
+             "policy.critic_hidden_dims=[16]", "timesteps=1", "terrain.num_rows=4", "terrain.num_cols=2",
+             "terrain.max_init_terrain_level=1"]
+    train, task = parse_train_args(rough)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = LocomotionEnv(task, device="cpu")
+        trainer = Trainer(train, task, env, log_dir=str(tmp_path))
+        env.curriculum.levels.copy_(torch.tensor([3, 2, 3, 0]))  # as if the robots had climbed
+        payload = torch.load(trainer.save(), weights_only=False)
+        assert payload["env_state"]["curriculum"]["levels"].tolist() == [3, 2, 3, 0]
+        fresh = LocomotionEnv(task, device="cpu")
+        assert fresh.curriculum.levels.max() <= 1
+        Trainer(train, task, fresh, log_dir=None, resume_payload=payload)
+    assert fresh.curriculum.levels.tolist() == [3, 2, 3, 0]
+    tiles = fresh.curriculum.tile_origins[fresh.curriculum.levels, fresh.curriculum.types]
+    torch.testing.assert_close(fresh.env_origins, tiles)
+    # every robot was reset onto its restored level's tile (within the spawn's xy offset)
+    assert (fresh.base_pos_t[:, :2] - tiles[:, :2]).abs().max() <= fresh.xy_range + 1e-5
+
+
+def test_resume_logs_no_episode_means_for_one_episode_length(tmp_path):
+    """After a resume the envs restart part-way into episodes: for one episode length (10 steps here, 8 per
+    iteration: iterations 3 and 4) only early failures could end whole, so no episode means are logged."""
+    from tasks.curves import read_tensorboard
+
+    short = [*SMALL, "ppo.num_steps_per_env=8", "env.episode_length_s=0.2", f"log_root={tmp_path}",
+             "run_name=quiet"]
+    assert load_tool("train").main([*short, "max_iterations=2"]) == 0
+    (run,) = glob.glob(os.path.join(tmp_path, "a1_flat", "*quiet"))
+    assert load_tool("train").main([f"resume={run}", "max_iterations=6"]) == 0
+    series = read_tensorboard(run)
+    logged = {step for step, _ in series["Train/mean_episode_length"]}
+    assert not logged & {3, 4}
+    assert {5, 6} <= logged
+    assert {step for step, _ in series["Train/mean_reward"]} == logged

@@ -101,6 +101,26 @@ class TerrainCurriculum:
         self.levels[ids] = level
         self.env_origins[ids] = self.tile_origins[level, self.types[ids]]
 
+    def state_dict(self) -> dict:
+        """Levels and the random stream, for a checkpoint: a resumed run goes on from the levels its robots
+        reached instead of drawing initial levels again (types and origins follow from the levels)."""
+        return {"levels": self.levels.detach().cpu().clone(), "generator": self.generator.get_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore `state_dict()`; env_origins are rewritten in place (views of it stay valid)."""
+        levels = torch.as_tensor(state["levels"], dtype=torch.int64)
+        if levels.shape != (self.num_envs,):
+            raise ValueError(f"TerrainCurriculum state holds levels of shape {tuple(levels.shape)}, this "
+                             f"curriculum has {self.num_envs} envs")
+        top = 0 if self.is_plane else self.num_levels - 1
+        if levels.numel() and not (0 <= int(levels.min()) and int(levels.max()) <= top):
+            raise ValueError(f"TerrainCurriculum state holds levels outside [0, {top}]: "
+                             f"[{int(levels.min())}, {int(levels.max())}]")
+        self.levels.copy_(levels.to(self.device))
+        if not self.is_plane:
+            self.env_origins.copy_(self.tile_origins[self.levels, self.types])
+        self.generator.set_state(state["generator"])
+
     def mean_level(self) -> torch.Tensor:
         """Mean terrain level over all envs, a 0-dim float tensor on the device (no host sync)."""
         return self.levels.to(torch.float32).mean()

@@ -23,20 +23,14 @@ R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so
 # 3e-4, T = 5 and the three-stage ones) all plateaued at tracking ~0.3 with the action std stuck near 1
 # (docs/benchmarks.md): this list tries what might move it on A1 flat, beside the rough-terrain and humanoid
 # acceptance runs. Their checkpoints are in .devwheels/ckpt_2026-12-14 (carry them as .devwheels/ckpt to resume)
-RUNS="a1_flat_popsan_std0.5|a1_flat|actor=popsan policy.init_noise_std=0.5 max_iterations=500
-a1_flat_popsan_std0.3|a1_flat|actor=popsan policy.init_noise_std=0.3 max_iterations=500
-a1_flat_popsan_std0.5_ent1e-3|a1_flat|actor=popsan policy.init_noise_std=0.5 ppo.entropy_coef=1e-3 max_iterations=500
-a1_rough_popsan_std0.5|a1|actor=popsan policy.init_noise_std=0.5 max_iterations=1500
-a1_rough_mlp|a1|actor=mlp max_iterations=1500
-humanoid_popsan|humanoid|max_iterations=1500"
-# Why these A1-flat variants: the fixed-rate PopSAN's penalties are those of its exploration noise (std ~0.95:
-# action_rate -0.213 per second, exactly 0.01 x 12 x 2 sigma^2; dof_acc -0.29, ang_vel_xy -0.24, the MLP's
-# -0.06 each), so with only_positive_rewards the per-step reward sits at its floor of 0 where the noise costs
-# nothing, no gradient lowers the std and the entropy bonus holds it near 1. A smaller initial std starts the
-# runs outside that loop (CPU, 60 iterations: reward 5.4 vs 1.5, std 0.54 vs 0.99); a tenth of the entropy bonus
-# alone hardly moved the std there (0.94), and no reward floor made every robot fall at once (episodes of 30
-# steps). humanoid_popsan goes on from the 2026-12-13 checkpoint (636 iterations, carried as .devwheels/ckpt/...);
-# a1_rough_mlp checks the env's rough-terrain curriculum with the actor PPO is known to train there.
+RUNS="humanoid_popsan|humanoid|max_iterations=1500"
+# Next (docs/gpu_session.md): the humanoid goes on from .devwheels/ckpt/humanoid__2026-12-13_21-57-13_humanoid_popsan__
+# model_1014.pt. The A1 runs wait until it is known why neither actor learned to walk forward on A1 flat (the MLP
+# walks backward on command, docs/benchmarks.md); then, resumed with their curriculum kept:
+#   a1_rough_popsan_std0.5|a1|actor=popsan policy.init_noise_std=0.5 max_iterations=1500              (194)
+#   a1_rough_mlp|a1|actor=mlp max_iterations=1500                                                      (235)
+# done on 2026-12-14 (H100, morning): initial std 0.5 / 0.3 / 0.5 + ppo.entropy_coef=1e-3 on A1 flat (~470 each):
+# no tracking gain over std 1.0 (the noise-penalty loop of the CPU probes is real, not what holds the tracking)
 # done on 2026-12-14 (H100), to resume only for longer curves:
 #   a1_flat_popsan_fixed|a1_flat|actor=popsan max_iterations=500                                   (500 reached)
 #   a1_flat_shrink_t1_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 max_iterations=1500     (643)
