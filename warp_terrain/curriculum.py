@@ -113,7 +113,7 @@ class TerrainCurriculum:
             raise ValueError(f"TerrainCurriculum state holds levels of shape {tuple(levels.shape)}, this "
                              f"curriculum has {self.num_envs} envs")
         top = 0 if self.is_plane else self.num_levels - 1
-        if levels.numel() and not (0 <= int(levels.min()) and int(levels.max()) <= top):
+        if not (0 <= int(levels.min()) and int(levels.max()) <= top):
             raise ValueError(f"TerrainCurriculum state holds levels outside [0, {top}]: "
                              f"[{int(levels.min())}, {int(levels.max())}]")
         self.levels.copy_(levels.to(self.device))
