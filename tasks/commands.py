@@ -10,11 +10,6 @@ import warp as wp
 
 
 @wp.func
-def uniform(rng: wp.uint32, lo: float, hi: float):
-    return lo + (hi - lo) * wp.randf(rng)
-
-
-@wp.func
 def wrap_to_pi(a: float):
     return wp.atan2(wp.sin(a), wp.cos(a))
 
@@ -40,18 +35,20 @@ def command_kernel(
     if resample_steps > 0 and episode_length[e] % resample_steps == 0:
         resample = True
     if resample:
+        # wp.randf advances `rng` in place only here in the kernel: a wp.func gets a copy of the state, so
+        # drawing through one would give every component the same number (v_x = v_y, heading tied to v_x)
         rng = wp.rand_init(seed, e)
-        cx = uniform(rng, range_x[0], range_x[1])
-        cy = uniform(rng, range_y[0], range_y[1])
+        cx = wp.randf(rng, range_x[0], range_x[1])
+        cy = wp.randf(rng, range_y[0], range_y[1])
         if wp.sqrt(cx * cx + cy * cy) <= small_threshold:
             cx = 0.0
             cy = 0.0
         commands[e, 0] = cx
         commands[e, 1] = cy
         if heading_mode != 0:
-            commands[e, 3] = uniform(rng, range_heading[0], range_heading[1])
+            commands[e, 3] = wp.randf(rng, range_heading[0], range_heading[1])
         else:
-            commands[e, 2] = uniform(rng, range_yaw[0], range_yaw[1])
+            commands[e, 2] = wp.randf(rng, range_yaw[0], range_yaw[1])
     if heading_mode != 0:
         fwd = wp.quat_rotate(base_quat[e], wp.vec3(1.0, 0.0, 0.0))
         heading = wp.atan2(fwd[1], fwd[0])

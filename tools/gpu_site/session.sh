@@ -23,14 +23,13 @@ R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so
 # 3e-4, T = 5 and the three-stage ones) all plateaued at tracking ~0.3 with the action std stuck near 1
 # (docs/benchmarks.md): this list tries what might move it on A1 flat, beside the rough-terrain and humanoid
 # acceptance runs. Their checkpoints are in .devwheels/ckpt_2026-12-14 (carry them as .devwheels/ckpt to resume)
-RUNS="humanoid_popsan|humanoid|max_iterations=1500"
-# Next (docs/gpu_session.md): the humanoid goes on from .devwheels/ckpt/humanoid__2026-12-13_21-57-13_humanoid_popsan__
-# model_1014.pt. The A1 runs wait until it is known why neither actor learned to walk forward on A1 flat (the MLP
-# walks backward on command, docs/benchmarks.md); then, resumed with their curriculum kept:
-#   a1_rough_popsan_std0.5|a1|actor=popsan policy.init_noise_std=0.5 max_iterations=1500              (194)
-#   a1_rough_mlp|a1|actor=mlp max_iterations=1500                                                      (235)
-# done on 2026-12-14 (H100, morning): initial std 0.5 / 0.3 / 0.5 + ppo.entropy_coef=1e-3 on A1 flat (~470 each):
-# no tracking gain over std 1.0 (the noise-penalty loop of the CPU probes is real, not what holds the tracking)
+RUNS="a1_flat_popsan|a1_flat|actor=popsan max_iterations=500
+a1_flat_mlp|a1_flat|actor=mlp max_iterations=500
+a1_rough_popsan|a1|actor=popsan max_iterations=1500
+humanoid_popsan|humanoid|max_iterations=1500"
+# Every training before 2026-12-14 (morning, after the lease) had degenerate commands (v_x = v_y, heading tied to
+# v_x: tasks/commands.py, fixed), so these start again from scratch: the #5 pair on A1 flat first, then A1
+# rough and the humanoid. Carry no old checkpoint.
 # done on 2026-12-14 (H100), to resume only for longer curves:
 #   a1_flat_popsan_fixed|a1_flat|actor=popsan max_iterations=500                                   (500 reached)
 #   a1_flat_shrink_t1_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 max_iterations=1500     (643)
