@@ -176,7 +176,7 @@ class Trainer:
             self.alg.load(resume_payload, None, strict=True)
             self.iteration = int(resume_payload["iter"])
             # the curriculum levels (checkpoints from before 2026-12-14 have none: levels start afresh)
-            if resume_payload.get("env_state") is not None and hasattr(env, "load_state_dict"):
+            if resume_payload.get("env_state") is not None:
                 env.load_state_dict(resume_payload["env_state"])
         if multi_gpu is not None:
             self.alg.broadcast_parameters()
@@ -230,8 +230,7 @@ class Trainer:
         payload["iter"] = self.iteration
         payload["config"] = self.config_dict()
         payload["infos"] = {"obs_dim": self.actor.obs_dim, "num_actions": self.env.num_actions}
-        if hasattr(self.env, "state_dict"):  # rank 0's curriculum levels; every rank resumes from them
-            payload["env_state"] = self.env.state_dict()
+        payload["env_state"] = self.env.state_dict()  # rank 0's curriculum levels; every rank resumes from them
         path = os.path.join(self.log_dir, f"model_{self.iteration}.pt")
         checkpoint.save_atomic(payload, path)
         self.last_checkpoint = path
