@@ -43,6 +43,7 @@ from . import observations as obs_mod
 from . import rewards as rew_mod
 from .config import LocomotionCfg
 from .robots import RobotInfo, build_robot
+from .shared_world_solver import SharedWorldSolverMuJoCo
 
 MAX_ABS_STATE = 1.0e4  # states beyond this (m, m/s, rad/s) count as diverged
 
@@ -473,7 +474,8 @@ class LocomotionEnv:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*nconmax.*")
             warnings.filterwarnings("ignore", message=".*njmax.*")
-            self.solver = newton.solvers.SolverMuJoCo(model, **kwargs)
+            solver_cls = newton.solvers.SolverMuJoCo if separate else SharedWorldSolverMuJoCo
+            self.solver = solver_cls(model, **kwargs)
         self.solver.notify_model_changed(newton.ModelFlags.SHAPE_PROPERTIES | newton.ModelFlags.BODY_INERTIAL_PROPERTIES)
         self.state = model.state()
         self.control = model.control()
