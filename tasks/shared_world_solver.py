@@ -24,12 +24,16 @@ class SharedWorldSolverMuJoCo(newton.solvers.SolverMuJoCo):
         return []
 
 
-def robot_geom_pairs_that_can_collide(mj_model) -> int:
-    """How many pairs of non-world geoms the contype/conaffinity masks let collide (0 for the env's
-    shared world: the check that the skipped excludes were redundant)."""
+def geoms_can_collide(mj_model, geoms_a: np.ndarray, geoms_b: np.ndarray) -> np.ndarray:
+    """(len(geoms_a), len(geoms_b)) booleans: whether MuJoCo's contype/conaffinity masks let each pair collide."""
     contype = np.asarray(mj_model.geom_contype, dtype=np.int64)
     conaffinity = np.asarray(mj_model.geom_conaffinity, dtype=np.int64)
+    ta, aa, tb, ab = contype[geoms_a], conaffinity[geoms_a], contype[geoms_b], conaffinity[geoms_b]
+    return ((ta[:, None] & ab[None, :]) | (aa[:, None] & tb[None, :])) != 0
+
+
+def robot_geom_pairs_that_can_collide(mj_model) -> int:
+    """How many pairs of non-world geoms the masks let collide (0 for the env's shared world: the check that
+    the skipped excludes were redundant)."""
     robot = np.flatnonzero(np.asarray(mj_model.geom_bodyid) > 0)
-    ct, ca = contype[robot], conaffinity[robot]
-    can = (ct[:, None] & ca[None, :]) | (ca[:, None] & ct[None, :])
-    return int(np.count_nonzero(np.triu(can != 0, k=1)))
+    return int(np.count_nonzero(np.triu(geoms_can_collide(mj_model, robot, robot), k=1)))

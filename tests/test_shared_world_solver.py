@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import tasks
-from tasks.shared_world_solver import SharedWorldSolverMuJoCo, robot_geom_pairs_that_can_collide
+from tasks.shared_world_solver import SharedWorldSolverMuJoCo, geoms_can_collide, robot_geom_pairs_that_can_collide
 
 
 @pytest.mark.parametrize("task", ["a1_flat", "anymal_c", "cassie", "humanoid"])
@@ -24,8 +24,7 @@ def test_shared_world_masks_separate_robots_without_excludes(task):
     ground = np.flatnonzero(body == 0)
     robot = np.flatnonzero((body > 0) & ((ct != 0) | (ca != 0)))
     assert len(robot) >= 3 * 4
-    touches = (ct[robot, None] & ca[None, ground]) | (ca[robot, None] & ct[None, ground])
-    assert np.all(touches.any(axis=1))
+    assert np.all(geoms_can_collide(m, robot, ground).any(axis=1))
 
 
 def test_pair_counter_sees_colliding_masks():
