@@ -19,23 +19,14 @@ export PYTHONPATH=/root/site:$PWD/tools/gpu_site:$PWD PYTHONUNBUFFERED=1 WARP_CA
 quiet() { grep --line-buffered -v '^Module \|^Warp \|^   CUDA \|^   Devices:\|^     "\|^   Kernel cache:\|^     /'; }
 R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so it is copied flat below
 
-# name | task | extra arguments (max_iterations is each acceptance point). The PopSAN runs of 2026-12-14 (fixed
-# 3e-4, T = 5 and the three-stage ones) all plateaued at tracking ~0.3 with the action std stuck near 1
-# (docs/benchmarks.md): this list tries what might move it on A1 flat, beside the rough-terrain and humanoid
-# acceptance runs. Their checkpoints are in .devwheels/ckpt_2026-12-14 (carry them as .devwheels/ckpt to resume)
+# name | task | extra arguments (max_iterations is each acceptance point). Every training before 2026-12-14
+# (morning, after the lease) had degenerate commands (v_x = v_y, heading tied to v_x: tasks/commands.py, fixed),
+# so these start from scratch and no old checkpoint is carried: the #5 pair on A1 flat first, then A1 rough and
+# the humanoid. RUNS_OVERRIDE (same format) replaces the list for one call.
 RUNS="a1_flat_popsan|a1_flat|actor=popsan max_iterations=500
 a1_flat_mlp|a1_flat|actor=mlp max_iterations=500
 a1_rough_popsan|a1|actor=popsan max_iterations=1500
 humanoid_popsan|humanoid|max_iterations=1500"
-# Every training before 2026-12-14 (morning, after the lease) had degenerate commands (v_x = v_y, heading tied to
-# v_x: tasks/commands.py, fixed), so these start again from scratch: the #5 pair on A1 flat first, then A1
-# rough and the humanoid. Carry no old checkpoint.
-# done on 2026-12-14 (H100), to resume only for longer curves:
-#   a1_flat_popsan_fixed|a1_flat|actor=popsan max_iterations=500                                   (500 reached)
-#   a1_flat_shrink_t1_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 max_iterations=1500     (643)
-#   a1_flat_shrink_t1_noaux_fixed|a1_flat|actor=popsan stages=3 final_timesteps=1 aux_heads=false max_iterations=1500 (751)
-#   a1_flat_shrink_t2_fixed|a1_flat|actor=popsan stages=3 final_timesteps=2 max_iterations=1500     (600)
-#   a1_flat_shrink_t3_fixed|a1_flat|actor=popsan stages=3 final_timesteps=3 max_iterations=1500     (567)
 RUNS=${RUNS_OVERRIDE:-$RUNS}
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ] || [ "$PHASE" = snn ]; then
