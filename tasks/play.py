@@ -26,6 +26,10 @@ class PlayCfg:
     usd_envs: int = 4  # envs written to the USD file
     plot: str | None = None  # tracking.png
     export: str | None = None  # folder for policy.pt (TorchScript) and policy.onnx
+    # sweep=[[0.5,0,0],[-0.5,0,0],...]: instead, print the command-response table (tasks.command_sweep),
+    # measured over the steps after the first `settle_steps`
+    sweep: list[list[float]] | None = None
+    settle_steps: int = 50
     device: str = "auto"
 
 

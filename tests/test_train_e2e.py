@@ -143,6 +143,36 @@ def test_play_writes_usd_plot_and_matching_exports(run_dir, tmp_path, capsys):
     assert len(meta["joint_names"]) == 12 and len(meta["kp"]) == 12 and meta["action_scale"] == 0.25
 
 
+def test_play_sweep_prints_a_deterministic_command_response_table(run_dir, capsys):
+    from tasks import checkpoint
+    from tasks.cli import resume_configs
+    from tasks.command_sweep import command_response
+
+    argv = [f"checkpoint={run_dir}", "num_envs=2", "steps=6", "settle_steps=2", "sweep=[[0.4,0,0],[0,0,-0.5]]",
+            "device=cpu"]
+    assert load_tool("play").main(argv) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("[")]
+    assert [r.split("]")[0] for r in rows] == ["[+0.40, +0.00, +0.00", "[+0.00, +0.00, -0.50"]
+    _, payload = checkpoint.load_resume(run_dir, map_location="cpu")
+    train, task = resume_configs(payload["config"], ["device=cpu"])
+    runs = [command_response(train, task, payload["actor_state_dict"], [[0.4, 0.0, 0.0]], 2, 6, 2, "cpu")
+            for _ in range(2)]
+    assert runs[0] == runs[1]  # deterministic: no noise, no randomization
+    (row,) = runs[0]
+    assert 0.0 < row.tracking_lin_vel <= 1.0 and 0.0 < row.tracking_ang_vel <= 1.0
+    assert f"{row.vx:+10.2f}" in rows[0]
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["sweep=[[0.4,0]]"], "sweep must be a non-empty list of [vx, vy, yaw_rate]"),
+    (["sweep=[[0.4,0,0]]", "usd=x.usda"], "sweep= prints the command-response table only"),
+    (["sweep=[[0.4,0,0]]", "steps=10", "settle_steps=10"], "settle_steps must be in [0, steps)"),
+])
+def test_play_sweep_errors(run_dir, extra, message, capsys):
+    assert load_tool("play").main([f"checkpoint={run_dir}", "device=cpu", *extra]) == 2
+    assert message in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("argv, message", [
     (["rewards.torqes=1"], "closest valid keys: rewards.torques"),
     (["num_envs=abc"], "num_envs"),

@@ -1,5 +1,7 @@
 """Replay a trained policy: `python tools/play.py checkpoint=<path> num_envs=16 steps=1000 usd=rollout.usda
 plot=tracking.png export=policy command=[0.5,0,0]`.
+`python tools/play.py checkpoint=<path> sweep=[[0.5,0,0],[-0.5,0,0],[0,0,1]] num_envs=8 steps=150` prints a
+command-response table instead: per command the mean measured velocities and tracking terms.
 
 Runs deterministically (noise, pushes, randomization off; fixed command), writes the rollout as USD
 (every body time-sampled, terrain included), plots commanded vs measured base velocity and joint
@@ -33,6 +35,16 @@ def main(argv: list[str]) -> int:
             raise ConfigError(str(exc).splitlines()[0]) from None
         if not cfg.checkpoint:
             raise ConfigError("checkpoint=<path> is required")
+        if cfg.sweep is not None:
+            if cfg.usd or cfg.plot or cfg.export:
+                raise ConfigError("sweep= prints the command-response table only; run usd=, plot=, export= "
+                                  "without it")
+            bad = [c for c in cfg.sweep if len(c) != 3]
+            if not cfg.sweep or bad:
+                raise ConfigError(f"sweep must be a non-empty list of [vx, vy, yaw_rate], got {cfg.sweep}")
+            if not 0 <= cfg.settle_steps < cfg.steps:
+                raise ConfigError(f"settle_steps must be in [0, steps), got {cfg.settle_steps} with "
+                                  f"steps={cfg.steps}")
         if cfg.device == "auto":
             cfg.device = default_device()
         _, payload = checkpoint.load_resume(cfg.checkpoint, map_location=cfg.device)
@@ -41,6 +53,13 @@ def main(argv: list[str]) -> int:
     except (ConfigError, checkpoint.CheckpointError, ValueError) as exc:
         print(f"play.py: error: {exc}", file=sys.stderr)
         return 2
+    if cfg.sweep is not None:
+        from tasks.command_sweep import command_response, format_table  # noqa: PLC0415
+
+        rows = command_response(train, task, payload["actor_state_dict"], cfg.sweep, cfg.num_envs, cfg.steps,
+                                cfg.settle_steps, cfg.device)
+        print(format_table(rows))
+        return 0
     result = play(cfg, train, task, payload["actor_state_dict"])
     for key, value in result.items():
         print(f"{key}: {value}")

@@ -1,0 +1,74 @@
+"""Command-response table of a trained policy: per fixed command [vx, vy, yaw rate], the body-frame
+velocities the deterministic policy reaches and its tracking terms.
+
+Training logs one tracking mean over the whole command distribution, so a policy that tracks some
+directions and stands for the others can log a respectable number (the A1-flat MLP of 2026-12-13
+tracked v_x = v_y = -0.8 within 0.05 m/s and stood still at +0.8). This shows it command by command.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import torch
+import warp as wp
+
+from .play import build_actor, deterministic_task_cfg
+
+
+@dataclasses.dataclass(frozen=True)
+class CommandResponse:
+    command: tuple[float, float, float]
+    vx: float  # mean measured body-frame velocities over the steps after settling, all envs
+    vy: float
+    yaw_rate: float
+    tracking_lin_vel: float  # mean per-step exp(-|v_cmd - v_xy|^2 / sigma), as the reward term (max 1)
+    tracking_ang_vel: float
+    resets: int  # episodes that ended during the run (falls, time-outs)
+
+
+def command_response(train, task, state_dict: dict, commands: list[list[float]], num_envs: int, steps: int,
+                     settle_steps: int, device: str) -> list[CommandResponse]:
+    """Roll the deterministic policy out under each command in turn (a fresh env per command)."""
+    from .env import LocomotionEnv  # noqa: PLC0415
+
+    if not 0 <= settle_steps < steps:
+        raise ValueError(f"settle_steps must be in [0, steps), got {settle_steps} with steps={steps}")
+    sigma = float(task.rewards.tracking_sigma)
+    rows = []
+    for command in commands:
+        env = LocomotionEnv(deterministic_task_cfg(task, num_envs, command), device=device)
+        actor = build_actor(train, env, state_dict)
+        lin_vel, ang_vel = wp.to_torch(env.lin_vel_b), wp.to_torch(env.ang_vel_b)
+        cmd = torch.tensor(command, device=env.device, dtype=torch.float32)
+        sums = torch.zeros(5, device=env.device)  # vx, vy, yaw rate, tracking lin, tracking ang
+        resets = torch.zeros((), device=env.device, dtype=torch.int64)
+        obs = env.get_observations()
+        with torch.no_grad():
+            for k in range(steps):
+                obs, _, dones, _ = env.step(actor(obs))
+                resets += dones.sum().to(torch.int64)
+                if k < settle_steps:
+                    continue
+                v, w = lin_vel[:, :2], ang_vel[:, 2]
+                lin_err = ((cmd[:2] - v) ** 2).sum(dim=1)
+                sums += torch.stack([v[:, 0].mean(), v[:, 1].mean(), w.mean(),
+                                     torch.exp(-lin_err / sigma).mean(),
+                                     torch.exp(-((cmd[2] - w) ** 2) / sigma).mean()])
+        means = (sums / (steps - settle_steps)).tolist()
+        rows.append(CommandResponse(tuple(float(c) for c in command), *means, int(resets)))
+        del env
+    return rows
+
+
+def format_table(rows: list[CommandResponse]) -> str:
+    lines = ["command [vx, vy, yaw]      measured vx     vy    yaw   tracking_lin_vel  tracking_ang_vel  resets"]
+    for r in rows:
+        cmd = "[" + ", ".join(f"{c:+.2f}" for c in r.command) + "]"
+        values = (r.vx, r.vy, r.yaw_rate, r.tracking_lin_vel, r.tracking_ang_vel)
+        if not all(math.isfinite(x) for x in values):
+            raise FloatingPointError(f"non-finite response for command {r.command}: {values}")
+        lines.append(f"{cmd:26s} {r.vx:+10.2f} {r.vy:+6.2f} {r.yaw_rate:+6.2f} {r.tracking_lin_vel:18.3f}"
+                     f" {r.tracking_ang_vel:17.3f} {r.resets:7d}")
+    return "\n".join(lines)
