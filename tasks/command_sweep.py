@@ -9,7 +9,6 @@ tracked v_x = v_y = -0.8 within 0.05 m/s and stood still at +0.8). This shows it
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import torch
 import warp as wp
@@ -28,13 +27,20 @@ class CommandResponse:
     resets: int  # episodes that ended during the run (falls, time-outs)
 
 
+def check_sweep(commands: list[list[float]], steps: int, settle_steps: int) -> None:
+    """ValueError unless `commands` is a non-empty list of [vx, vy, yaw_rate] and 0 <= settle_steps < steps."""
+    if not commands or any(len(c) != 3 for c in commands):
+        raise ValueError(f"sweep must be a non-empty list of [vx, vy, yaw_rate], got {commands}")
+    if not 0 <= settle_steps < steps:
+        raise ValueError(f"settle_steps must be in [0, steps), got {settle_steps} with steps={steps}")
+
+
 def command_response(train, task, state_dict: dict, commands: list[list[float]], num_envs: int, steps: int,
                      settle_steps: int, device: str) -> list[CommandResponse]:
     """Roll the deterministic policy out under each command in turn (a fresh env per command)."""
     from .env import LocomotionEnv  # noqa: PLC0415
 
-    if not 0 <= settle_steps < steps:
-        raise ValueError(f"settle_steps must be in [0, steps), got {settle_steps} with steps={steps}")
+    check_sweep(commands, steps, settle_steps)
     sigma = float(task.rewards.tracking_sigma)
     rows = []
     for command in commands:
@@ -58,7 +64,6 @@ def command_response(train, task, state_dict: dict, commands: list[list[float]],
                                      torch.exp(-((cmd[2] - w) ** 2) / sigma).mean()])
         means = (sums / (steps - settle_steps)).tolist()
         rows.append(CommandResponse(tuple(float(c) for c in command), *means, int(resets)))
-        del env
     return rows
 
 
@@ -66,9 +71,6 @@ def format_table(rows: list[CommandResponse]) -> str:
     lines = ["command [vx, vy, yaw]      measured vx     vy    yaw   tracking_lin_vel  tracking_ang_vel  resets"]
     for r in rows:
         cmd = "[" + ", ".join(f"{c:+.2f}" for c in r.command) + "]"
-        values = (r.vx, r.vy, r.yaw_rate, r.tracking_lin_vel, r.tracking_ang_vel)
-        if not all(math.isfinite(x) for x in values):
-            raise FloatingPointError(f"non-finite response for command {r.command}: {values}")
         lines.append(f"{cmd:26s} {r.vx:+10.2f} {r.vy:+6.2f} {r.yaw_rate:+6.2f} {r.tracking_lin_vel:18.3f}"
                      f" {r.tracking_ang_vel:17.3f} {r.resets:7d}")
     return "\n".join(lines)

@@ -39,12 +39,9 @@ def main(argv: list[str]) -> int:
             if cfg.usd or cfg.plot or cfg.export:
                 raise ConfigError("sweep= prints the command-response table only; run usd=, plot=, export= "
                                   "without it")
-            bad = [c for c in cfg.sweep if len(c) != 3]
-            if not cfg.sweep or bad:
-                raise ConfigError(f"sweep must be a non-empty list of [vx, vy, yaw_rate], got {cfg.sweep}")
-            if not 0 <= cfg.settle_steps < cfg.steps:
-                raise ConfigError(f"settle_steps must be in [0, steps), got {cfg.settle_steps} with "
-                                  f"steps={cfg.steps}")
+            from tasks.command_sweep import check_sweep  # noqa: PLC0415
+
+            check_sweep(cfg.sweep, cfg.steps, cfg.settle_steps)  # ValueError: exit 2 below
         if cfg.device == "auto":
             cfg.device = default_device()
         _, payload = checkpoint.load_resume(cfg.checkpoint, map_location=cfg.device)
