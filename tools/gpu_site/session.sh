@@ -19,14 +19,14 @@ export PYTHONPATH=/root/site:$PWD/tools/gpu_site:$PWD PYTHONUNBUFFERED=1 WARP_CA
 quiet() { grep --line-buffered -v '^Module \|^Warp \|^   CUDA \|^   Devices:\|^     "\|^   Kernel cache:\|^     /'; }
 R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so it is copied flat below
 
-# name | task | extra arguments (max_iterations is each acceptance point). Every training before 2026-12-14
-# (morning, after the lease) had degenerate commands (v_x = v_y, heading tied to v_x: tasks/commands.py, fixed),
-# so these start from scratch and no old checkpoint is carried: the #5 pair on A1 flat first, then A1 rough and
-# the humanoid. RUNS_OVERRIDE (same format) replaces the list for one call.
-RUNS="a1_flat_popsan|a1_flat|actor=popsan max_iterations=500
-a1_flat_mlp|a1_flat|actor=mlp max_iterations=500
-a1_rough_popsan|a1|actor=popsan max_iterations=1500
-humanoid_popsan|humanoid|max_iterations=1500"
+# name | task | extra arguments (max_iterations is each acceptance point). With independent commands (2026-12-14,
+# midday) the A1-flat MLP tracked (0.93 in 500) and the PopSAN at its defaults stood (0.23): these are the PopSAN
+# variants to try beside the MLP (a higher fixed rate: the MLP's adaptive rate averaged 2.5e-3 while it found its
+# gait; one timestep; a smaller initial std). RUNS_OVERRIDE (same format) replaces the list for one call.
+RUNS="a1_flat_popsan_lr1e-3|a1_flat|actor=popsan max_iterations=500 ppo.learning_rate=1e-3
+a1_flat_popsan_t1|a1_flat|actor=popsan max_iterations=500 timesteps=1
+a1_flat_popsan_std0.3|a1_flat|actor=popsan max_iterations=500 policy.init_noise_std=0.3
+a1_flat_mlp|a1_flat|actor=mlp max_iterations=500"
 RUNS=${RUNS_OVERRIDE:-$RUNS}
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ] || [ "$PHASE" = snn ]; then
