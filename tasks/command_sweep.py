@@ -22,7 +22,7 @@ class CommandResponse:
     vx: float  # mean measured body-frame velocities over the steps after settling, all envs
     vy: float
     yaw_rate: float
-    tracking_lin_vel: float  # mean per-step exp(-|v_cmd - v_xy|^2 / sigma), as the reward term (max 1)
+    tracking_lin_vel: float  # mean per-step reward term before its weight (max 1), as training computes it
     tracking_ang_vel: float
     resets: int  # episodes that ended during the run (falls, time-outs)
 
@@ -41,13 +41,11 @@ def command_response(train, task, state_dict: dict, commands: list[list[float]],
     from .env import LocomotionEnv  # noqa: PLC0415
 
     check_sweep(commands, steps, settle_steps)
-    sigma = float(task.rewards.tracking_sigma)
     rows = []
     for command in commands:
         env = LocomotionEnv(deterministic_task_cfg(task, num_envs, command), device=device)
         actor = build_actor(train, env, state_dict)
         lin_vel, ang_vel = wp.to_torch(env.lin_vel_b), wp.to_torch(env.ang_vel_b)
-        cmd = torch.tensor(command, device=env.device, dtype=torch.float32)
         sums = torch.zeros(5, device=env.device)  # vx, vy, yaw rate, tracking lin, tracking ang
         resets = torch.zeros((), device=env.device, dtype=torch.int64)
         obs = env.get_observations()
@@ -57,11 +55,9 @@ def command_response(train, task, state_dict: dict, commands: list[list[float]],
                 resets += dones.sum().to(torch.int64)
                 if k < settle_steps:
                     continue
-                v, w = lin_vel[:, :2], ang_vel[:, 2]
-                lin_err = ((cmd[:2] - v) ** 2).sum(dim=1)
-                sums += torch.stack([v[:, 0].mean(), v[:, 1].mean(), w.mean(),
-                                     torch.exp(-lin_err / sigma).mean(),
-                                     torch.exp(-((cmd[2] - w) ** 2) / sigma).mean()])
+                sums += torch.stack([lin_vel[:, 0].mean(), lin_vel[:, 1].mean(), ang_vel[:, 2].mean(),
+                                     env.unweighted_term("tracking_lin_vel").mean(),
+                                     env.unweighted_term("tracking_ang_vel").mean()])
         means = (sums / (steps - settle_steps)).tolist()
         rows.append(CommandResponse(tuple(float(c) for c in command), *means, int(resets)))
     return rows

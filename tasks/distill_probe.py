@@ -15,7 +15,6 @@ from __future__ import annotations
 import time
 
 import torch
-import warp as wp
 
 from . import checkpoint
 from .benchmark import parse_options
@@ -28,13 +27,10 @@ OPTIONS = {"checkpoint": None, "num_envs": 64, "steps": 400, "noisy_steps": 300,
 def rollout(env, policy, steps: int, collect: bool = False, noise: float = 0.0, skip: int = 50):
     """Steps the env with `policy` (plus Gaussian noise); returns (mean per-step tracking term after `skip`
     steps, resets, and with `collect` the (observations, noise-free policy actions) it saw)."""
-    from .rewards import REWARD_TERMS  # noqa: PLC0415
-
-    col = REWARD_TERMS.index("tracking_lin_vel")
-    weight = float(env.reward_weights.numpy()[col])
-    if weight == 0.0:
-        raise SystemExit("distill: the task has no tracking_lin_vel reward to measure")
-    values = wp.to_torch(env.term_values)
+    try:
+        env.unweighted_term("tracking_lin_vel")
+    except ValueError:
+        raise SystemExit("distill: the task has no tracking_lin_vel reward to measure") from None
     obs_seen, actions_seen, tracked, resets = [], [], [], 0
     env.reset()
     obs = env.get_observations()
@@ -49,7 +45,7 @@ def rollout(env, policy, steps: int, collect: bool = False, noise: float = 0.0, 
             obs, _, done, _ = env.step(actions)
             resets += int(done.sum())
             if k >= min(skip, steps // 2):  # past the stand-up after the reset
-                tracked.append(values[:, col].mean() / weight)
+                tracked.append(env.unweighted_term("tracking_lin_vel").mean())
     mean = float(torch.stack(tracked).mean()) if tracked else float("nan")
     data = (torch.cat(obs_seen), torch.cat(actions_seen)) if collect else None
     return mean, resets, data

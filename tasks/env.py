@@ -561,6 +561,7 @@ class LocomotionEnv:
 
         weights = np.array([getattr(r, t) for t in rew_mod.REWARD_TERMS], np.float32) * self.dt
         self.reward_weights = arr(weights)
+        self._reward_weights_host = weights
         self.reward_names = [t for t, w in zip(rew_mod.REWARD_TERMS, weights, strict=True) if w != 0.0]
         self._reward_cols = [i for i, w in enumerate(weights) if w != 0.0]
 
@@ -778,6 +779,15 @@ class LocomotionEnv:
             inputs=[self.state.joint_q, self.state.joint_qd, info.coords_per_env, info.dofs_per_env, MAX_ABS_STATE],
             outputs=[self.base_pos, self.base_quat, self.lin_vel_b, self.ang_vel_b, self.proj_gravity, self.invalid],
         )
+
+    def unweighted_term(self, name: str) -> torch.Tensor:
+        """(num_envs,) this step's value of reward term `name` before its weight and dt (tracking_lin_vel: in
+        [0, 1], as the reward computes it); ValueError for a term the task does not compute (weight 0)."""
+        col = rew_mod.REWARD_TERMS.index(name)
+        weight = float(self._reward_weights_host[col])
+        if weight == 0.0:
+            raise ValueError(f"reward term {name!r} has weight 0 in task {self.cfg.name!r}: it is not computed")
+        return wp.to_torch(self.term_values)[:, col] / weight
 
     def _next_seed(self, stream: int) -> int:
         self._counter += 1
