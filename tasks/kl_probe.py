@@ -13,7 +13,6 @@ import copy
 
 import torch
 
-from . import checkpoint
 from .benchmark import parse_options
 
 
@@ -52,30 +51,13 @@ def main(argv: list[str]) -> int:
         raise SystemExit(f"kl: unknown options {sorted(overrides)}")
     if not opts["checkpoint"]:
         raise SystemExit("kl: checkpoint=<run dir or model_N.pt> is required")
-    from .cli import resume_configs  # noqa: PLC0415
-    from .env import LocomotionEnv  # noqa: PLC0415
-    from .trainer import Trainer  # noqa: PLC0415
+    from .probe_rollout import build_trainer, collect_rollout  # noqa: PLC0415
 
-    path, payload = checkpoint.load_resume(str(opts["checkpoint"]))
     lrs = opts["lrs"]  # "1e-4" arrives as a float, "0,1e-4" as a tuple
     lrs = [float(x) for x in (lrs if isinstance(lrs, tuple | list) else str(lrs).split(","))]
-    # the run's own training and task config (PPO settings, reward weights, ...), only fewer envs here
-    train, task = resume_configs(payload["config"], [f"device={opts['device']}"])
-    train.num_envs = task.env.num_envs = int(opts["num_envs"])
-    env = LocomotionEnv(task, device=train.device)
-    trainer = Trainer(train, task, env, None)
-    trainer.alg.load(payload, None, strict=True)
-    alg = trainer.alg
-    alg.train_mode()
-    obs = env.get_observations()
-    with torch.inference_mode():
-        for _ in range(int(opts["settle"])):
-            obs, *_ = env.step(alg.act(obs))
-        alg.storage.clear()
-        for _ in range(train.ppo.num_steps_per_env):
-            obs, rewards, dones, extras = env.step(alg.act(obs))
-            alg.process_env_step(obs, rewards, dones, extras)
-        alg.compute_returns(obs)
+    trainer, env, path = build_trainer(str(opts["checkpoint"]), [], opts["device"], opts["num_envs"])
+    train, alg = trainer.train, trainer.alg
+    collect_rollout(trainer, env, opts["settle"])
     rollout = copy.deepcopy(alg.storage)
     start = {"actor": copy.deepcopy(alg.actor.state_dict()), "critic": copy.deepcopy(alg.critic.state_dict()),
              "optimizer": copy.deepcopy(alg.optimizer.state_dict())}

@@ -232,6 +232,38 @@ def test_kl_probe_reports_zero_kl_at_rate_zero(run_dir, capsys):
     assert max(rows["0.001"]) > 0.0
 
 
+def sensitivity_rows(out: str) -> tuple[dict, list]:
+    noise = {(r[0], float(r[1])): float(r[2]) for r in (line.split() for line in out.splitlines())
+             if len(r) == 4 and r[1][0].isdigit()}
+    steps = [[float(x) for x in line.split()] for line in out.splitlines()
+             if len(line.split()) == 7 and line.split()[0][0].isdigit()]
+    return noise, steps
+
+
+def test_sensitivity_probe_finds_the_mlp_smooth(capsys):
+    """A fresh MLP's loss follows its gradient to first order; the spiking actor's noise table is printed too."""
+    profile = load_tool("profile")
+    mlp = ["task=a1_flat", "actor=mlp", "policy.actor_hidden_dims=[32,16]", "policy.critic_hidden_dims=[32,16]",
+           "ppo.num_steps_per_env=8", "num_envs=4", "settle=3", "sigmas=1e-4,1e-2", "steps=1e-3,1e-2"]
+    assert profile.main(["sensitivity", *mlp]) == 0
+    noise, steps = sensitivity_rows(capsys.readouterr().out)
+    assert {g for g, _ in noise} >= {"mlp.0", "all"} and not any("std" in g for g, _ in noise)
+    assert 0.0 < noise[("all", 1e-4)] < noise[("all", 1e-2)]
+    assert len(steps) == 2 and all(abs(row[3] - 1.0) < 0.05 for row in steps)  # realised / predicted
+    with pytest.raises(SystemExit, match="run's own config"):
+        profile.main(["sensitivity", "checkpoint=somewhere", "actor=mlp"])
+
+
+def test_sensitivity_probe_on_a_spiking_checkpoint(run_dir, capsys):
+    profile = load_tool("profile")
+    assert profile.main(["sensitivity", f"checkpoint={run_dir}", "num_envs=4", "settle=3", "sigmas=1e-3",
+                         "steps=1e-2"]) == 0
+    out = capsys.readouterr().out
+    noise, steps = sensitivity_rows(out)
+    assert "actor popsan" in out and {"mlp.encoder_mean", "mlp.synapses.0", "all"} <= {g for g, _ in noise}
+    assert len(steps) == 1 and all(v == v for v in steps[0])  # finite
+
+
 def test_stage_schedule_decreases_by_one():
     from tasks.train_cfg import stage_timesteps
 

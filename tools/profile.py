@@ -1,4 +1,4 @@
-"""Benchmarks and probes: `python tools/profile.py snn|terrain|env|train|kl|distill [key=value ...]`.
+"""Benchmarks and probes: `python tools/profile.py snn|terrain|env|train|kl|distill|sensitivity [key=value ...]`.
 
 Each subcommand lives beside the code it measures (`<package>/benchmark.py`, function `main(argv)`),
 so this tool only dispatches. Results print as a table with the device name; record them in
@@ -19,6 +19,7 @@ SUBCOMMANDS = {
     "train": "tasks.train_benchmark",
     "kl": "tasks.kl_probe",
     "distill": "tasks.distill_probe",
+    "sensitivity": "tasks.sensitivity_probe",
 }
 
 
