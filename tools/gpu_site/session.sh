@@ -22,10 +22,9 @@ R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so
 # name | task | extra arguments (max_iterations is each acceptance point). With independent commands (2026-12-14,
 # midday) the A1-flat MLP tracked (0.93 in 500) and the PopSAN at its defaults stood (0.23): these are the PopSAN
 # variants to try beside the MLP (a higher fixed rate: the MLP's adaptive rate averaged 2.5e-3 while it found its
-# gait; one timestep; a smaller initial std). RUNS_OVERRIDE (same format) replaces the list for one call.
+# gait; the same with a smaller initial std). RUNS_OVERRIDE (same format) replaces the list for one call.
 RUNS="a1_flat_popsan_lr1e-3|a1_flat|actor=popsan max_iterations=500 ppo.learning_rate=1e-3
-a1_flat_popsan_t1|a1_flat|actor=popsan max_iterations=500 timesteps=1
-a1_flat_popsan_std0.3|a1_flat|actor=popsan max_iterations=500 policy.init_noise_std=0.3
+a1_flat_popsan_lr1e-3_std0.5|a1_flat|actor=popsan max_iterations=500 ppo.learning_rate=1e-3 policy.init_noise_std=0.5
 a1_flat_mlp|a1_flat|actor=mlp max_iterations=500"
 RUNS=${RUNS_OVERRIDE:-$RUNS}
 
