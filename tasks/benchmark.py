@@ -41,6 +41,11 @@ def parse_options(argv: list[str], defaults: dict) -> tuple[dict, dict]:
     return opts, overrides
 
 
+def float_list(value) -> list[float]:
+    """A comma-separated option as floats: parse_options turns "1e-4" into a float and "0,1e-4" into a tuple."""
+    return [float(x) for x in (value if isinstance(value, tuple | list) else str(value).split(","))]
+
+
 def _parse(argv: list[str]) -> tuple[dict, dict]:
     return parse_options(argv, {"task": "a1", "num_envs": 4096, "device": None, "steps": 200, "warmup": 20})
 

@@ -13,7 +13,7 @@ import copy
 
 import torch
 
-from .benchmark import parse_options
+from .benchmark import float_list, parse_options
 
 
 def update_kls(alg, rollout, lr: float) -> list[float]:
@@ -53,8 +53,7 @@ def main(argv: list[str]) -> int:
         raise SystemExit("kl: checkpoint=<run dir or model_N.pt> is required")
     from .probe_rollout import build_trainer, collect_rollout  # noqa: PLC0415
 
-    lrs = opts["lrs"]  # "1e-4" arrives as a float, "0,1e-4" as a tuple
-    lrs = [float(x) for x in (lrs if isinstance(lrs, tuple | list) else str(lrs).split(","))]
+    lrs = float_list(opts["lrs"])
     trainer, env, path = build_trainer(str(opts["checkpoint"]), [], opts["device"], opts["num_envs"])
     train, alg = trainer.train, trainer.alg
     collect_rollout(trainer, env, opts["settle"])

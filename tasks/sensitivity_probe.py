@@ -17,15 +17,10 @@ from __future__ import annotations
 
 import torch
 
-from .benchmark import parse_options
+from .benchmark import float_list, parse_options
 
 OPTIONS = {"checkpoint": None, "num_envs": 64, "settle": 100, "sigmas": "1e-5,1e-4,1e-3",
            "steps": "1e-3,1e-2,1e-1", "device": "cpu", "seed": 0}
-
-
-def floats(value) -> list[float]:
-    """"1e-4" arrives as a float, "1e-4,1e-3" as a tuple."""
-    return [float(x) for x in (value if isinstance(value, tuple | list) else str(value).split(","))]
 
 
 def parameter_groups(actor) -> dict[str, list[torch.nn.Parameter]]:
@@ -70,7 +65,7 @@ def set_params(params, base, direction, scale: float) -> None:
 
 def noise_table(actor, batch: Batch, sigmas: list[float], gen: torch.Generator) -> list[tuple]:
     """(group, sigma, rms and max change of the mean) for Gaussian weight noise, one group at a time."""
-    every = torch.arange(len(batch))
+    every = torch.arange(len(batch), device=batch.advantages.device)
     mean0, _ = mean_and_loss(actor, batch, every)
     groups = parameter_groups(actor)
     groups["all"] = [p for ps in list(groups.values()) for p in ps]
@@ -82,7 +77,7 @@ def noise_table(actor, batch: Batch, sigmas: list[float], gen: torch.Generator) 
             set_params(params, base, noise, sigma)
             delta = mean_and_loss(actor, batch, every)[0] - mean0
             rows.append((name, sigma, float(delta.pow(2).mean().sqrt()), float(delta.abs().max())))
-        set_params(params, base, base, 0.0)
+        set_params(params, base, base, 0.0)  # back to the start
     return rows
 
 
@@ -112,7 +107,7 @@ def gradient_steps(actor, batch: Batch, steps: list[float], gen: torch.Generator
         set_params(params, base, rand, eps)
         dr = float(mean_and_loss(actor, batch, half_a)[1]) - la
         rows.append((eps, da, -eps * float(norm), db, -eps * along_b, dr))
-    set_params(params, base, base, 0.0)
+    set_params(params, base, base, 0.0)  # back to the start
     return float(norm), rows
 
 
@@ -133,9 +128,9 @@ def main(argv: list[str]) -> int:
           f"({env.num_envs} envs x {trainer.train.ppo.num_steps_per_env} steps) on {trainer.train.device}")
     print("# Gaussian weight noise of absolute size sigma, one parameter group at a time:")
     print(f"{'group':32s} {'sigma':>8s} {'rms dmean':>10s} {'max dmean':>10s}")
-    for name, sigma, rms, largest in noise_table(actor, batch, floats(opts["sigmas"]), gen):
+    for name, sigma, rms, largest in noise_table(actor, batch, float_list(opts["sigmas"]), gen):
         print(f"{name:32s} {sigma:8.0e} {rms:10.3g} {largest:10.3g}")
-    norm, rows = gradient_steps(actor, batch, floats(opts["steps"]), gen)
+    norm, rows = gradient_steps(actor, batch, float_list(opts["steps"]), gen)
     print(f"# steps of norm eps along the surrogate gradient of half the rollout (|gradient| {norm:.3g}); "
           f"change of -mean(A ratio):")
     print(f"{'eps':>8s} {'realised':>10s} {'predicted':>10s} {'ratio':>7s} {'held-out':>10s} {'predicted':>10s} "
