@@ -1,5 +1,5 @@
 """Write simulated rollouts as USD: one Xform per body with time-sampled pose, its collision shapes
-as child primitives, and the terrain mesh; opens in usdview, Blender or Omniverse for replay.
+as child primitives, and the terrain mesh (or a ground square on plane tasks); opens in usdview, Blender or Omniverse for replay.
 
 Poses are copied to the host once per recorded frame (play and export only, never in training).
 """
@@ -71,6 +71,17 @@ def _add_terrain(stage, path: str, terrain, stride: int = 2, keep_border: float 
     mesh.CreateDisplayColorAttr([Gf.Vec3f(0.55, 0.55, 0.5)])
 
 
+def _add_ground(stage, path: str, half_size: float = 100.0) -> None:
+    """A square at z = 0 for tasks on a plane, so the replay shows what the feet stand on."""
+    h = float(half_size)
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.CreatePointsAttr([Gf.Vec3f(-h, -h, 0.0), Gf.Vec3f(h, -h, 0.0), Gf.Vec3f(h, h, 0.0), Gf.Vec3f(-h, h, 0.0)])
+    mesh.CreateFaceVertexCountsAttr([4])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    mesh.CreateDisplayColorAttr([Gf.Vec3f(0.55, 0.55, 0.5)])
+
+
 class UsdRolloutWriter:
     """Records body poses of selected envs of a replicated Newton model into a USD stage."""
 
@@ -98,6 +109,8 @@ class UsdRolloutWriter:
         self._add_shapes(model, names)
         if terrain is not None:
             _add_terrain(self.stage, "/World/terrain", terrain)
+        else:  # a plane task
+            _add_ground(self.stage, "/World/ground")
         self.frames = 0
 
     def _add_shapes(self, model, names: list[str]) -> None:

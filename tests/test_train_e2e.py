@@ -224,12 +224,23 @@ def test_observation_normalisation_reaches_actor_and_critic():
 
 
 def test_kl_probe_reports_zero_kl_at_rate_zero(run_dir, capsys):
-    assert load_tool("profile").main(["kl", f"checkpoint={run_dir}", "num_envs=8", "settle=3", "lrs=0,1e-3"]) == 0
+    assert load_tool("profile").main(["kl", f"checkpoint={run_dir}", "num_envs=8", "settle=3", "lrs=0,1e-3",
+                                      "holdout=0.5"]) == 0
+    out = capsys.readouterr().out
     rows = {line.split()[1]: [float(x) for x in line.split("KL ")[1].split("(")[0].split()]
-            for line in capsys.readouterr().out.splitlines() if line.startswith("lr ")}
+            for line in out.splitlines() if line.startswith("lr ")}
     assert set(rows) == {"0", "0.001"} and len(rows["0"]) == 5 * 4  # 5 epochs x 4 minibatches
     assert all(k == 0.0 for k in rows["0"])  # the update's forward equals the rollout's
     assert max(rows["0.001"]) > 0.0
+    assert "4 envs x 4 steps" in out and "4 envs held out" in out
+    # the held-out score: nothing moves at rate 0; at 1e-3 the update part's unclipped surrogate rises
+    held = {line.split()[2]: [float(x) for x in re.findall(r"(?:gain|clipped|KL) ([-+0-9.e]+)", line)]
+            for line in out.splitlines() if line.startswith("held-out lr ")}
+    assert held["0"] == [0.0] * 6
+    gain, clipped, kl, seen_gain, seen_clipped, seen_kl = held["0.001"]
+    assert kl > 0.0 and seen_kl > 0.0 and seen_gain > 0.0 and clipped <= gain + 1e-9
+    with pytest.raises(SystemExit, match="holdout"):
+        load_tool("profile").main(["kl", f"checkpoint={run_dir}", "num_envs=8", "holdout=1.5"])
 
 
 def sensitivity_rows(out: str) -> tuple[dict, list]:

@@ -46,3 +46,5 @@ def test_rollout_usd_has_time_samples_for_every_body(tmp_path):
     cube = UsdGeom.Cube(next(p for p in stage.Traverse() if p.GetTypeName() == "Cube"))
     scale = np.array(cube.GetPrim().GetAttribute("xformOp:scale").Get())
     assert np.allclose(scale, [0.2, 0.1, 0.05])
+    ground = UsdGeom.Mesh(stage.GetPrimAtPath("/World/ground"))  # no terrain given: the plane at z = 0
+    assert ground and all(p[2] == 0.0 for p in ground.GetPointsAttr().Get())
