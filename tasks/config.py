@@ -117,7 +117,10 @@ class ObservationsCfg:
     # "legged_gym" (default) or "pbrs_humanoid" (38 values for the MIT Humanoid; see tasks/observations.py)
     layout: str = "legged_gym"
     base_z_scale: float = 1.0 / 0.6565  # pbrs_humanoid: base z obs = z * scale (also the base-height phi's scale)
-    gait_period: float = 1.0  # pbrs_humanoid: phase = frac(t_since_reset / period), 1 s as in the reference
+    gait_period: float = 1.0  # phase = frac(t_since_reset / period), 1 s as in the pbrs_humanoid reference
+    # legged_gym layout: append a gait clock [sin, cos](2 pi phase) after the actions (off in legged_gym; the
+    # pbrs_humanoid layout always has it): an open-loop periodic input a policy can time its steps on
+    gait_clock: bool = False
     contact_schedule_eps: float = 0.2  # pbrs_humanoid: smoothness of the square-wave contact schedule
     # height-scan grid in the base's yaw frame [m]; None: legged_gym's 17 x 11 points, 0.1 m apart
     height_points_x: list[float] | None = None
@@ -285,5 +288,9 @@ def validate(cfg: LocomotionCfg) -> None:
     if cfg.observations.layout not in ("legged_gym", "pbrs_humanoid"):
         layout = cfg.observations.layout
         raise ValueError(f"observations.layout must be 'legged_gym' or 'pbrs_humanoid', got {layout!r}")
+    if cfg.observations.gait_clock and cfg.observations.layout != "legged_gym":
+        raise ValueError("observations.gait_clock applies to the legged_gym layout (pbrs_humanoid has its own phase)")
+    if not cfg.observations.gait_period > 0:
+        raise ValueError(f"observations.gait_period must be > 0, got {cfg.observations.gait_period!r}")
     if not cfg.env.episode_length_s > 0:
         raise ValueError(f"env.episode_length_s must be > 0, got {cfg.env.episode_length_s!r}")

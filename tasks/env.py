@@ -569,7 +569,7 @@ class LocomotionEnv:
         if layout == "pbrs_humanoid" and self.num_heights:
             raise ValueError("observations.layout='pbrs_humanoid' has no height scan: "
                              "set terrain.measure_heights=False")
-        widths = obs_mod.policy_layout(a, self.num_heights, layout, self.n_feet)
+        widths = obs_mod.policy_layout(a, self.num_heights, layout, self.n_feet, cfg.observations.gait_clock)
         self.num_obs = obs_dim = sum(w for _, w in widths)
         self.num_privileged_obs = obs_dim + (2 + self.n_feet if cfg.observations.privileged else 0)
         self._noise_vec = arr(obs_mod.noise_vector(cfg, a, self.num_heights, self.n_feet))
@@ -1072,6 +1072,10 @@ class LocomotionEnv:
                 heights,
                 self.num_heights,
                 o.height_offset,
+                self.episode_length,
+                self.dt,
+                o.gait_period,
+                int(o.gait_clock),
                 sc.lin_vel,
                 sc.ang_vel,
                 sc.dof_pos,

@@ -2,7 +2,8 @@
 
 Policy row: [lin_vel_b*2 (3), ang_vel_b*0.25 (3), projected gravity (3), commands*(2, 2, 0.25) (3),
 (q - q_default) (A), qd*0.05 (A), actions (A), heights (K, optional)]; 48 for the A1 on a plane,
-235 with the 187-point scan. Uniform noise U(-1, 1) * noise_vec is added to the policy row only.
+235 with the 187-point scan. `observations.gait_clock` puts [sin, cos](2 pi phase) (2, noise-free; phase as
+in the pbrs_humanoid layout below) after the actions. Uniform noise U(-1, 1) * noise_vec is added to the policy row only.
 Critic row: the same terms without noise, then privileged terms: friction, added base mass and
 one contact flag per foot.
 
@@ -29,7 +30,7 @@ from .config import LocomotionCfg
 
 
 def policy_layout(num_actions: int, num_heights: int, layout: str = "legged_gym",
-                  num_feet: int = 2) -> list[tuple[str, int]]:
+                  num_feet: int = 2, gait_clock: bool = False) -> list[tuple[str, int]]:
     """(name, width) of each policy observation slice, in order."""
     a = num_actions
     if layout == "pbrs_humanoid":
@@ -37,6 +38,8 @@ def policy_layout(num_actions: int, num_heights: int, layout: str = "legged_gym"
                 ("contact_schedule", 1), ("phase", 2), ("dof_pos", a), ("dof_vel", a), ("contact", num_feet)]
     layout = [("lin_vel", 3), ("ang_vel", 3), ("gravity", 3), ("commands", 3), ("dof_pos", a), ("dof_vel", a)]
     layout.append(("actions", a))
+    if gait_clock:
+        layout.append(("phase", 2))
     if num_heights:
         layout.append(("heights", num_heights))
     return layout
@@ -66,9 +69,11 @@ def noise_vector(cfg: LocomotionCfg, num_actions: int, num_heights: int, num_fee
         "dof_pos": ns.dof_pos * sc.dof_pos,
         "dof_vel": ns.dof_vel * sc.dof_vel,
         "actions": 0.0,
+        "phase": 0.0,
         "heights": ns.height_measurements * sc.height_measurements,
     }
-    parts = [np.full(w, per[name] * level, np.float32) for name, w in policy_layout(num_actions, num_heights)]
+    widths = policy_layout(num_actions, num_heights, gait_clock=cfg.observations.gait_clock)
+    parts = [np.full(w, per[name] * level, np.float32) for name, w in widths]
     return np.concatenate(parts)
 
 
@@ -134,6 +139,10 @@ def observation_kernel(
     heights: wp.array2d[float],  # (N, K) terrain heights at the scan points; K may be 0
     num_heights: int,
     height_offset: float,
+    episode_length: wp.array[wp.int32],
+    dt: float,
+    gait_period: float,
+    gait_clock: int,
     scale_lin: float,
     scale_ang: float,
     scale_dof_pos: float,
@@ -175,6 +184,12 @@ def observation_kernel(
         critic[e, k + na + j] = joint_qd[qdb + qd_index[j]] * scale_dof_vel
         critic[e, k + 2 * na + j] = actions[e, j]
     k = 12 + 3 * na
+    if gait_clock != 0:
+        t = float(episode_length[e]) * dt
+        p = 2.0 * wp.pi * (t / gait_period - wp.floor(t / gait_period))
+        critic[e, k] = wp.sin(p)
+        critic[e, k + 1] = wp.cos(p)
+        k += 2
     bz = base_pos[e][2]
     for h in range(num_heights):
         critic[e, k + h] = wp.clamp(bz - height_offset - heights[e, h], -1.0, 1.0) * scale_height

@@ -453,6 +453,27 @@ def test_rough_terrain_task():
     assert (h_above > 0.15).all() and (h_above < 0.4).all()
 
 
+def test_gait_clock_observation():
+    """observations.gait_clock appends [sin, cos](2 pi t / period) after the actions, noise-free, and shifts the
+    privileged terms; the pbrs layout refuses it."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        e = tasks.make("a1_flat", num_envs=2, device="cpu", **FLAT, **{"observations.gait_clock": True,
+                                                                        "observations.gait_period": 0.8})
+    obs, _ = e.reset()
+    assert e.num_obs == 50 and obs["policy"].shape == (2, 50) and obs["critic"].shape == (2, 56)
+    for _ in range(7):
+        obs, *_ = e.step(torch.zeros(2, 12))
+    t = e._episode_length_t.to(torch.float32) * e.dt
+    p = 2.0 * math.pi * torch.remainder(t / 0.8, 1.0)
+    assert (e._episode_length_t > 0).all()
+    torch.testing.assert_close(obs["critic"][:, 48:50], torch.stack([p.sin(), p.cos()], 1), atol=1e-5, rtol=0)
+    torch.testing.assert_close(obs["policy"][:, 48:50], obs["critic"][:, 48:50])  # no noise on the clock
+    torch.testing.assert_close(obs["critic"][:, 50], wp.to_torch(e.friction))  # privileged terms after it
+    with pytest.raises(ValueError, match="gait_clock applies to the legged_gym layout"):
+        tasks.make("humanoid", num_envs=1, device="cpu", **{"observations.gait_clock": True})
+
+
 def test_cpu_backend_divergence_resets_every_env(env, monkeypatch):
     # C MuJoCo resets its whole MjData (all envs of the shared world) when a step diverges
     env.reset()

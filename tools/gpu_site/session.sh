@@ -15,17 +15,23 @@ PHASE=${1:-bench}
 TRAIN_S=${2:-400}
 test -f /root/site/.ready || { echo "GPU machine is fresh: stage again"; exit 3; }
 export PYTHONPATH=/root/site:$PWD/tools/gpu_site:$PWD PYTHONUNBUFFERED=1 WARP_CACHE_PATH=/root/wcache
+# kernels compiled on this machine are newer than this mark (the carried cache keeps its archive's times): they go
+# back in the pack as wcache_new.tar, to merge into .devwheels/wc (Newton's contact kernels depend on the device
+# they are built for, so tools/precompile.py on the CPU cannot produce the GPU's variants of them)
+[ -f /root/wcache_marker ] || touch /root/wcache_marker
 # drops Warp's module-load lines and its start-up banner (not the profiler tables' indented rows)
 quiet() { grep --line-buffered -v '^Module \|^Warp \|^   CUDA \|^   Devices:\|^     "\|^   Kernel cache:\|^     /'; }
 R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so it is copied flat below
 
-# name | task | extra arguments (max_iterations is each acceptance point). With independent commands (2026-12-14,
-# midday) the A1-flat MLP tracked (0.93 in 500) and the PopSAN at its defaults stood (0.23): these are the PopSAN
-# variants to try beside the MLP (a higher fixed rate: the MLP's adaptive rate averaged 2.5e-3 while it found its
-# gait; the same with a smaller initial std). RUNS_OVERRIDE (same format) replaces the list for one call.
-RUNS="a1_flat_popsan_lr1e-3|a1_flat|actor=popsan max_iterations=500 ppo.learning_rate=1e-3
-a1_flat_popsan_lr1e-3_std0.5|a1_flat|actor=popsan max_iterations=500 ppo.learning_rate=1e-3 policy.init_noise_std=0.5
-a1_flat_mlp|a1_flat|actor=mlp max_iterations=500"
+# name | task | extra arguments (max_iterations is each acceptance point). On 2026-12-14 (afternoon, H200) the
+# PopSAN learned the humanoid (tracking 0.74, episodes 96.5 %) but not A1 flat at 3e-4 or 1e-3 (0.23; the MLP
+# 0.93). What the humanoid task has and A1 flat lacks, as two A1-flat variants: a gait clock input, and
+# tracking weighted up against the penalties (x5). Beside them the first A1-rough (#5) and ANYmal-C (#6)
+# trainings since the command fix. RUNS_OVERRIDE (same format) replaces the list for one call.
+RUNS="a1_flat_popsan_clock|a1_flat|actor=popsan max_iterations=500 observations.gait_clock=true
+a1_flat_popsan_track5|a1_flat|actor=popsan max_iterations=500 rewards.tracking_lin_vel=5.0 rewards.tracking_ang_vel=2.5
+a1_rough_mlp|a1|actor=mlp max_iterations=1500
+anymal_c_popsan|anymal_c|actor=popsan max_iterations=1500"
 RUNS=${RUNS_OVERRIDE:-$RUNS}
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ] || [ "$PHASE" = snn ]; then
@@ -110,6 +116,8 @@ if [ "$PHASE" = train ] || [ "$PHASE" = all ]; then
   for f in $OUT/*.log; do echo "== $f"; tail -c 600 $f | tr '\r' '\n' | grep -v "^$" | tail -3; done
   [ -f $OUT/tests_cuda_b.txt ] && { echo "== CUDA tests beside the trainings"; tail -5 $OUT/tests_cuda_b.txt; }
   mv $OUT/*.log $OUT/*.txt /root/pack/ 2>/dev/null
+  new_kernels=$(cd /root/wcache && find . -mindepth 2 -maxdepth 2 -type d -newer /root/wcache_marker 2>/dev/null)
+  [ -n "$new_kernels" ] && (cd /root/wcache && tar --exclude='*.cu' --exclude='*.cpp' -cf /root/pack/wcache_new.tar $new_kernels)
   tar -C /root/pack -cf - . | gzip -1 | split -b 15M - $OUT/pack.tgz.part. && rm -rf /root/pack
   ls -la $OUT
 fi
