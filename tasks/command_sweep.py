@@ -4,6 +4,10 @@ velocities the deterministic policy reaches and its tracking terms.
 Training logs one tracking mean over the whole command distribution, so a policy that tracks some
 directions and stands for the others can log a respectable number (the A1-flat MLP of 2026-12-13
 tracked v_x = v_y = -0.8 within 0.05 m/s and stood still at +0.8). This shows it command by command.
+
+`command_noise` = sigma is the paper's robustness test: Gaussian noise N(0, sigma^2) in command units (m/s,
+rad/s), drawn afresh every step, on the commands the policy observes, while the env (and so the tracking
+terms) keeps the true command.
 """
 
 from __future__ import annotations
@@ -35,12 +39,40 @@ def check_sweep(commands: list[list[float]], steps: int, settle_steps: int) -> N
         raise ValueError(f"settle_steps must be in [0, steps), got {settle_steps} with steps={steps}")
 
 
+def command_columns(env) -> tuple[int, torch.Tensor]:
+    """(first column, per-component scale) of the commands [vx, vy, yaw rate] in the policy observation."""
+    from .observations import policy_layout  # noqa: PLC0415
+
+    o = env.cfg.observations
+    start = 0
+    for name, width in policy_layout(env.num_actions, env.num_heights, o.layout, env.n_feet, o.gait_clock):
+        if name == "commands":
+            break
+        start += width
+    scales = [1.0, 1.0, 1.0] if o.layout == "pbrs_humanoid" else [o.scales.lin_vel, o.scales.lin_vel,
+                                                                    o.scales.ang_vel]
+    return start, torch.tensor(scales, device=env.torch_device)
+
+
+def with_command_noise(obs, columns: tuple[int, torch.Tensor], sigma: float, gen: torch.Generator):
+    """A copy of the observations whose policy group sees the commands with N(0, sigma^2) noise added."""
+    start, scales = columns
+    noisy = obs.clone()
+    noise = torch.randn(noisy["policy"].shape[0], 3, generator=gen, device=scales.device) * sigma
+    noisy["policy"][:, start:start + 3] += noise * scales
+    return noisy
+
+
 def command_response(train, task, state_dict: dict, commands: list[list[float]], num_envs: int, steps: int,
-                     settle_steps: int, device: str) -> list[CommandResponse]:
-    """Roll the deterministic policy out under each command in turn (a fresh env per command)."""
+                     settle_steps: int, device: str, command_noise: float = 0.0,
+                     seed: int = 0) -> list[CommandResponse]:
+    """Roll the deterministic policy out under each command in turn (a fresh env per command), the policy
+    seeing the commands with `command_noise` (std, command units) of Gaussian noise, reproducible from `seed`."""
     from .env import LocomotionEnv  # noqa: PLC0415
 
     check_sweep(commands, steps, settle_steps)
+    if not command_noise >= 0.0:
+        raise ValueError(f"command_noise must be >= 0, got {command_noise}")
     rows = []
     for command in commands:
         env = LocomotionEnv(deterministic_task_cfg(task, num_envs, command), device=device)
@@ -48,10 +80,13 @@ def command_response(train, task, state_dict: dict, commands: list[list[float]],
         lin_vel, ang_vel = wp.to_torch(env.lin_vel_b), wp.to_torch(env.ang_vel_b)
         sums = torch.zeros(5, device=env.device)  # vx, vy, yaw rate, tracking lin, tracking ang
         resets = torch.zeros((), device=env.device, dtype=torch.int64)
+        columns = command_columns(env)
+        gen = torch.Generator(device=env.torch_device).manual_seed(int(seed))
         obs = env.get_observations()
         with torch.no_grad():
             for k in range(steps):
-                obs, _, dones, _ = env.step(actor(obs))
+                seen = with_command_noise(obs, columns, command_noise, gen) if command_noise > 0 else obs
+                obs, _, dones, _ = env.step(actor(seen))
                 resets += dones.sum().to(torch.int64)
                 if k < settle_steps:
                     continue

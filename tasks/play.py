@@ -30,6 +30,10 @@ class PlayCfg:
     # measured over the steps after the first `settle_steps`
     sweep: list[list[float]] | None = None
     settle_steps: int = 50
+    # sweep only: std of Gaussian noise on the commands the policy sees, in m/s and rad/s (the paper's robustness
+    # test: 0.1 / 0.2 / 0.3); the tracking terms score the true command
+    command_noise: float = 0.0
+    noise_seed: int = 0  # the command noise's random stream
     device: str = "auto"
 
 

@@ -6,10 +6,13 @@ import glob
 import os
 import re
 import shutil
+from types import SimpleNamespace
 
 import pytest
 import torch
 from tool_loader import load_tool
+
+import tasks
 
 SMALL = ["task=a1_flat", "num_envs=8", "device=cpu", "ppo.num_steps_per_env=4", "save_interval=1",
          "policy.actor_hidden_dims=[32,16]", "policy.critic_hidden_dims=[32,16]", "timesteps=3"]
@@ -163,8 +166,36 @@ def test_play_sweep_prints_a_deterministic_command_response_table(run_dir, capsy
     assert f"{row.vx:+10.2f}" in rows[0]
 
 
+def test_play_sweep_command_noise_reaches_only_the_policy_commands(run_dir, capsys):
+    """The robustness test's noise lands on the command columns of the policy observation, in command units
+    times the observation scale, and nowhere else; the table still scores the true command."""
+    from tasks.command_sweep import command_columns, with_command_noise
+
+    argv = [f"checkpoint={run_dir}", "num_envs=2", "steps=6", "settle_steps=2", "sweep=[[0.4,0,0]]",
+            "command_noise=0.3", "device=cpu"]
+    assert load_tool("play").main(argv) == 0
+    assert sum(line.startswith("[+0.40, +0.00, +0.00]") for line in capsys.readouterr().out.splitlines()) == 1
+
+    class Obs(dict):
+        def clone(self):
+            return Obs({k: v.clone() for k, v in self.items()})
+
+    obs = Obs(policy=torch.zeros(4000, 48), critic=torch.zeros(4000, 54))
+    columns = command_columns(SimpleNamespace(cfg=tasks.get_cfg("a1_flat"), num_actions=12, num_heights=0,
+                                              n_feet=4, torch_device=torch.device("cpu")))
+    assert columns[0] == 9 and columns[1].tolist() == [2.0, 2.0, 0.25]  # legged_gym: after lin, ang vel, gravity
+    noisy = with_command_noise(obs, columns, 0.2, torch.Generator().manual_seed(0))
+    assert (obs["policy"] == 0).all() and (noisy["critic"] == 0).all()  # a copy; the critic sees no noise
+    changed = (noisy["policy"] != 0).any(dim=0).nonzero().flatten().tolist()
+    assert changed == [9, 10, 11]
+    std = noisy["policy"][:, 9:12].std(dim=0)
+    torch.testing.assert_close(std, torch.tensor([0.4, 0.4, 0.05]), rtol=0.08, atol=0)
+
+
 @pytest.mark.parametrize("extra, message", [
     (["sweep=[[0.4,0]]"], "sweep must be a non-empty list of [vx, vy, yaw_rate]"),
+    (["command_noise=0.1"], "command_noise= applies to sweep="),
+    (["sweep=[[0.4,0,0]]", "command_noise=-1"], "command_noise must be >= 0"),
     (["sweep=[[0.4,0,0]]", "usd=x.usda"], "sweep= prints the command-response table only"),
     (["sweep=[[0.4,0,0]]", "steps=10", "settle_steps=10"], "settle_steps must be in [0, steps)"),
 ])

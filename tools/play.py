@@ -1,7 +1,8 @@
 """Replay a trained policy: `python tools/play.py checkpoint=<path> num_envs=16 steps=1000 usd=rollout.usda
 plot=tracking.png export=policy command=[0.5,0,0]`.
 `python tools/play.py checkpoint=<path> sweep=[[0.5,0,0],[-0.5,0,0],[0,0,1]] num_envs=8 steps=150` prints a
-command-response table instead: per command the mean measured velocities and tracking terms.
+command-response table instead: per command the mean measured velocities and tracking terms
+(`command_noise=0.2`: the policy sees the commands with Gaussian noise of that std, the paper's robustness test).
 
 Runs deterministically (noise, pushes, randomization off; fixed command), writes the rollout as USD
 (every body time-sampled, terrain included), plots commanded vs measured base velocity and joint
@@ -42,6 +43,10 @@ def main(argv: list[str]) -> int:
             from tasks.command_sweep import check_sweep  # noqa: PLC0415
 
             check_sweep(cfg.sweep, cfg.steps, cfg.settle_steps)  # ValueError: exit 2 below
+            if cfg.command_noise < 0:
+                raise ConfigError(f"command_noise must be >= 0, got {cfg.command_noise}")
+        elif cfg.command_noise:
+            raise ConfigError("command_noise= applies to sweep= (the command-response table)")
         if cfg.device == "auto":
             cfg.device = default_device()
         _, payload = checkpoint.load_resume(cfg.checkpoint, map_location=cfg.device)
@@ -54,7 +59,7 @@ def main(argv: list[str]) -> int:
         from tasks.command_sweep import command_response, format_table  # noqa: PLC0415
 
         rows = command_response(train, task, payload["actor_state_dict"], cfg.sweep, cfg.num_envs, cfg.steps,
-                                cfg.settle_steps, cfg.device)
+                                cfg.settle_steps, cfg.device, cfg.command_noise, cfg.noise_seed)
         print(format_table(rows))
         return 0
     result = play(cfg, train, task, payload["actor_state_dict"])
