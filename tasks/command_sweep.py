@@ -40,17 +40,10 @@ def check_sweep(commands: list[list[float]], steps: int, settle_steps: int) -> N
 
 
 def command_columns(env) -> tuple[int, torch.Tensor]:
-    """(first column, per-component scale) of the commands [vx, vy, yaw rate] in the policy observation."""
-    from .observations import policy_layout  # noqa: PLC0415
+    """(first column, per-component scale) of the commands [vx, vy, yaw rate] in the env's policy observation."""
+    from .observations import command_columns as columns  # noqa: PLC0415
 
-    o = env.cfg.observations
-    start = 0
-    for name, width in policy_layout(env.num_actions, env.num_heights, o.layout, env.n_feet, o.gait_clock):
-        if name == "commands":
-            break
-        start += width
-    scales = [1.0, 1.0, 1.0] if o.layout == "pbrs_humanoid" else [o.scales.lin_vel, o.scales.lin_vel,
-                                                                    o.scales.ang_vel]
+    start, scales = columns(env.cfg, env.num_actions, env.num_heights, env.n_feet)
     return start, torch.tensor(scales, device=env.torch_device)
 
 

@@ -2,8 +2,9 @@
 
 Policy row: [lin_vel_b*2 (3), ang_vel_b*0.25 (3), projected gravity (3), commands*(2, 2, 0.25) (3),
 (q - q_default) (A), qd*0.05 (A), actions (A), heights (K, optional)]; 48 for the A1 on a plane,
-235 with the 187-point scan. `observations.gait_clock` puts [sin, cos](2 pi phase) (2, noise-free; phase as
-in the pbrs_humanoid layout below) after the actions. Uniform noise U(-1, 1) * noise_vec is added to the policy row only.
+235 with the 187-point scan. `observations.gait_clock` puts [sin, cos](2 pi phase) (2, noise-free; phase
+as in the pbrs_humanoid layout below) after the actions. Uniform noise U(-1, 1) * noise_vec is added to the
+policy row only.
 Critic row: the same terms without noise, then privileged terms: friction, added base mass and
 one contact flag per foot.
 
@@ -45,6 +46,20 @@ def policy_layout(num_actions: int, num_heights: int, layout: str = "legged_gym"
     return layout
 
 
+def command_columns(cfg: LocomotionCfg, num_actions: int, num_heights: int,
+                    num_feet: int) -> tuple[int, list[float]]:
+    """(first column, scale per component) of the commands [vx, vy, yaw rate] in the policy row."""
+    o = cfg.observations
+    start = 0
+    for name, width in policy_layout(num_actions, num_heights, o.layout, num_feet, o.gait_clock):
+        if name == "commands":
+            break
+        start += width
+    if o.layout == "pbrs_humanoid":
+        return start, [1.0, 1.0, 1.0]
+    return start, [o.scales.lin_vel, o.scales.lin_vel, o.scales.ang_vel]
+
+
 def privileged_layout(num_feet: int) -> list[tuple[str, int]]:
     return [("friction", 1), ("added_mass", 1), ("foot_contact", num_feet)]
 
@@ -75,6 +90,13 @@ def noise_vector(cfg: LocomotionCfg, num_actions: int, num_heights: int, num_fee
     widths = policy_layout(num_actions, num_heights, gait_clock=cfg.observations.gait_clock)
     parts = [np.full(w, per[name] * level, np.float32) for name, w in widths]
     return np.concatenate(parts)
+
+
+@wp.func
+def gait_phase(episode_length: int, dt: float, period: float) -> float:
+    """2 pi frac(t / period) of the time t = episode_length * dt since the env's reset."""
+    t = float(episode_length) * dt
+    return 2.0 * wp.pi * (t / period - wp.floor(t / period))
 
 
 @wp.func
@@ -185,8 +207,7 @@ def observation_kernel(
         critic[e, k + 2 * na + j] = actions[e, j]
     k = 12 + 3 * na
     if gait_clock != 0:
-        t = float(episode_length[e]) * dt
-        p = 2.0 * wp.pi * (t / gait_period - wp.floor(t / gait_period))
+        p = gait_phase(episode_length[e], dt, gait_period)
         critic[e, k] = wp.sin(p)
         critic[e, k + 1] = wp.cos(p)
         k += 2
@@ -243,9 +264,7 @@ def pbrs_observation_kernel(
         critic[e, 4 + i] = w[i]
         critic[e, 7 + i] = g[i]
         critic[e, 10 + i] = commands[e, i]
-    t = float(episode_length[e]) * dt
-    phase = t / gait_period - wp.floor(t / gait_period)
-    p = 2.0 * wp.pi * phase
+    p = gait_phase(episode_length[e], dt, gait_period)
     sp = wp.sin(p)
     critic[e, 13] = sp / (2.0 * wp.sqrt(sp * sp + eps * eps)) + 0.5
     critic[e, 14] = sp
