@@ -31,12 +31,15 @@ class CommandResponse:
     resets: int  # episodes that ended during the run (falls, time-outs)
 
 
-def check_sweep(commands: list[list[float]], steps: int, settle_steps: int) -> None:
-    """ValueError unless `commands` is a non-empty list of [vx, vy, yaw_rate] and 0 <= settle_steps < steps."""
+def check_sweep(commands: list[list[float]], steps: int, settle_steps: int, command_noise: float = 0.0) -> None:
+    """ValueError unless `commands` is a non-empty list of [vx, vy, yaw_rate], 0 <= settle_steps < steps and
+    command_noise >= 0."""
     if not commands or any(len(c) != 3 for c in commands):
         raise ValueError(f"sweep must be a non-empty list of [vx, vy, yaw_rate], got {commands}")
     if not 0 <= settle_steps < steps:
         raise ValueError(f"settle_steps must be in [0, steps), got {settle_steps} with steps={steps}")
+    if not command_noise >= 0.0:
+        raise ValueError(f"command_noise must be >= 0, got {command_noise}")
 
 
 def command_columns(env) -> tuple[int, torch.Tensor]:
@@ -63,9 +66,7 @@ def command_response(train, task, state_dict: dict, commands: list[list[float]],
     seeing the commands with `command_noise` (std, command units) of Gaussian noise, reproducible from `seed`."""
     from .env import LocomotionEnv  # noqa: PLC0415
 
-    check_sweep(commands, steps, settle_steps)
-    if not command_noise >= 0.0:
-        raise ValueError(f"command_noise must be >= 0, got {command_noise}")
+    check_sweep(commands, steps, settle_steps, command_noise)
     rows = []
     for command in commands:
         env = LocomotionEnv(deterministic_task_cfg(task, num_envs, command), device=device)

@@ -1,5 +1,6 @@
 """Write simulated rollouts as USD: one Xform per body with time-sampled pose, its collision shapes
-as child primitives, and the terrain mesh (or a ground square on plane tasks); opens in usdview, Blender or Omniverse for replay.
+as child primitives, and the terrain mesh (or a ground square on plane tasks); opens in usdview, Blender
+or Omniverse for replay.
 
 Poses are copied to the host once per recorded frame (play and export only, never in training).
 """

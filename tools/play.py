@@ -42,9 +42,7 @@ def main(argv: list[str]) -> int:
                                   "without it")
             from tasks.command_sweep import check_sweep  # noqa: PLC0415
 
-            check_sweep(cfg.sweep, cfg.steps, cfg.settle_steps)  # ValueError: exit 2 below
-            if cfg.command_noise < 0:
-                raise ConfigError(f"command_noise must be >= 0, got {cfg.command_noise}")
+            check_sweep(cfg.sweep, cfg.steps, cfg.settle_steps, cfg.command_noise)  # ValueError: exit 2 below
         elif cfg.command_noise:
             raise ConfigError("command_noise= applies to sweep= (the command-response table)")
         if cfg.device == "auto":
