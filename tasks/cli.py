@@ -120,15 +120,32 @@ def describe_keys() -> str:
 RESUME_MUTABLE = ("max_iterations", "device", "resume")
 
 
+def _clear_saved_dicts(base, saved: dict):
+    """Empty every dict field of `base` that `saved` sets, recursing through nested dataclasses.
+
+    OmegaConf merges a dict into a dict key by key, so a saved `control.stiffness` of
+    {"hip_flexion": 200, ...} merged into the default {"joint": 10} would keep the default's key in
+    front, and the first-match gain lookup would give Cassie's `*_joint_*` joints a Kp of 10."""
+    for key, value in saved.items():
+        current = getattr(base, key, None)
+        if dataclasses.is_dataclass(current) and isinstance(value, dict):
+            _clear_saved_dicts(current, value)
+        elif isinstance(current, dict) and isinstance(value, dict):
+            setattr(base, key, {})
+    return base
+
+
 def resume_configs(saved: dict, argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
-    """The configs stored in a checkpoint; the command line may change only RESUME_MUTABLE keys."""
+    """The configs stored in a checkpoint, exactly (dict fields replaced, not merged into the defaults);
+    the command line may change only RESUME_MUTABLE keys."""
     tree = parse_dotlist(argv, list(RESUME_MUTABLE))
     changed = [k for k in tree if k not in RESUME_MUTABLE]
     if changed:
         raise ConfigError(f"resume continues the run with its saved config; {changed[0]!r} cannot change "
                           f"(only {', '.join(RESUME_MUTABLE)})")
-    train: TrainCfg = _merge(TrainCfg(), {**saved["train"], **tree}, "saved training", [])
+    train: TrainCfg = _merge(_clear_saved_dicts(TrainCfg(), saved["train"]), {**saved["train"], **tree},
+                             "saved training", [])
     if "device" not in tree:
         train.device = saved["train"]["device"]
-    task: LocomotionCfg = _merge(LocomotionCfg(), saved["task"], "saved task", [])
+    task: LocomotionCfg = _merge(_clear_saved_dicts(LocomotionCfg(), saved["task"]), saved["task"], "saved task", [])
     return train, task

@@ -603,6 +603,7 @@ class LocomotionEnv:
         # 1 where the running episode began from a shifted step counter (init_at_random_ep_len): its sums
         # cover part of an episode, so it is left out of the logged episode means
         self._partial_episode = torch.zeros(n, device=self.torch_device)
+        self._partial_ended = torch.zeros(n, device=self.torch_device)  # ended this step, begun part-way
         self._ep_means_cols = torch.tensor(self._reward_cols, device=self.torch_device, dtype=torch.long)
         self.extras: dict = {}
 
@@ -711,6 +712,7 @@ class LocomotionEnv:
             self.world_mask.fill_(True)
             self.reset_buf.fill_(1.0)
             self._partial_episode.zero_()
+            self._partial_ended.zero_()
             self.invalid.zero_()
             self._reset_done(first=True)
             self._refresh_root_state()
@@ -919,6 +921,7 @@ class LocomotionEnv:
         Episodes that began from a shifted step counter (`episode_length_buf` set from outside) are left out;
         extras["whole_episodes"] (N,) marks the envs whose episode ended whole this step."""
         done = self.reset_buf * (1.0 - self._partial_episode)
+        self._partial_ended.copy_(self.reset_buf * self._partial_episode)
         self._partial_episode *= 1.0 - self.reset_buf
         count = done.sum()
         if self._reward_cols:
@@ -989,6 +992,11 @@ class LocomotionEnv:
         done = self.reset_buf > 0
         dist = torch.linalg.vector_norm(self.base_pos_t[:, :2] - self.env_origins[:, :2], dim=1)
         cmd_dist = torch.linalg.vector_norm(self.commands_t[:, :2], dim=1) * self.cfg.env.episode_length_s
+        # an episode begun part-way (init_at_random_ep_len, so every env's first one after a resume) that
+        # times out ran for less than episode_length_s: judged against a whole episode's distance it would
+        # send nearly every robot down a level at each resume; it may still go up (or down on a fall)
+        short = (self._partial_ended > 0) & (self.time_out_buf > 0)
+        cmd_dist = torch.where(short, torch.zeros_like(cmd_dist), cmd_dist)
         if cur.curriculum:
             # all envs at once; envs not done get distances that leave their level unchanged
             zero = torch.zeros_like(dist)

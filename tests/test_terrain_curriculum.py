@@ -139,6 +139,18 @@ def test_state_round_trip_restores_levels_origins_and_random_stream(terrain):
     assert torch.equal(resumed.levels, run.levels)
 
 
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="CUDA not available")
+def test_state_loaded_onto_cuda_is_accepted(terrain):
+    """A checkpoint loaded with map_location="cuda" brings the generator state as a CUDA tensor, which
+    torch.Generator.set_state refuses (the resumes of 2026-12-14 on the GPU failed that way)."""
+    gpu = Terrain(terrain.cfg, device="cuda:0")
+    run = TerrainCurriculum(gpu, 16, "cuda:0", max_init_level=3, seed=1)
+    state = {key: value.to("cuda:0") for key, value in run.state_dict().items()}
+    resumed = TerrainCurriculum(gpu, 16, "cuda:0", max_init_level=3, seed=2)
+    resumed.load_state_dict(state)
+    assert torch.equal(resumed.levels, run.levels)
+
+
 def test_state_of_another_size_or_range_is_refused(terrain):
     cur = TerrainCurriculum(terrain, 8, max_init_level=2)
     with pytest.raises(ValueError, match="shape"):

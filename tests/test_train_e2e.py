@@ -242,6 +242,25 @@ def test_popsan_trains_at_a_fixed_rate_unless_told_otherwise():
     assert "ppo.schedule=fixed" in describe_keys()
 
 
+@pytest.mark.parametrize("task_name", tasks.registry.list())
+def test_a_checkpoints_config_comes_back_exactly(task_name):
+    """resume= and play.py rebuild the configs a checkpoint stores, dict fields included: merged into the
+    defaults instead, Cassie's gains kept the default {"joint": 10} in front and its `*_joint_*` joints
+    resumed with a Kp of 10 (2026-12-14: every robot on stairs fell within a second of the resume)."""
+    import dataclasses
+
+    from tasks.cli import parse_train_args, resume_configs
+    from tasks.robots import _match
+
+    train, task = parse_train_args([f"task={task_name}", "device=cpu", "control.stiffness.extra_key=1.0"])
+    saved = {"train": dataclasses.asdict(train), "task": dataclasses.asdict(task)}
+    train2, task2 = resume_configs(saved, [])
+    assert dataclasses.asdict(train2) == saved["train"] and dataclasses.asdict(task2) == saved["task"]
+    assert list(task2.control.stiffness) == list(task.control.stiffness)  # the order the gain lookup uses
+    if task_name == "cassie":
+        assert _match("thigh_joint_left", task2.control.stiffness, "kp") == 200.0
+
+
 def test_observation_normalisation_reaches_actor_and_critic():
     from tasks.cli import parse_train_args
     from tasks.trainer import rsl_rl_config
@@ -361,6 +380,11 @@ def test_distill_fit_makes_a_popsan_follow_a_smooth_policy():
     assert r2(0) < 0.1 and r2(30) > 0.9
 
 
+ROUGH = ["task=a1", "num_envs=4", "device=cpu", "ppo.num_steps_per_env=2", "policy.actor_hidden_dims=[16]",
+         "policy.critic_hidden_dims=[16]", "timesteps=1", "terrain.num_rows=4", "terrain.num_cols=2",
+         "terrain.max_init_terrain_level=1"]
+
+
 def test_resume_restores_the_terrain_curriculum(tmp_path):
     """A rough-terrain run's checkpoint keeps the curriculum levels; the resumed env starts from them."""
     import warnings
@@ -369,10 +393,7 @@ def test_resume_restores_the_terrain_curriculum(tmp_path):
     from tasks.env import LocomotionEnv
     from tasks.trainer import Trainer
 
-    rough = ["task=a1", "num_envs=4", "device=cpu", "ppo.num_steps_per_env=2", "policy.actor_hidden_dims=[16]",
-             "policy.critic_hidden_dims=[16]", "timesteps=1", "terrain.num_rows=4", "terrain.num_cols=2",
-             "terrain.max_init_terrain_level=1"]
-    train, task = parse_train_args(rough)
+    train, task = parse_train_args(ROUGH)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         env = LocomotionEnv(task, device="cpu")
@@ -388,6 +409,30 @@ def test_resume_restores_the_terrain_curriculum(tmp_path):
     torch.testing.assert_close(fresh.env_origins, tiles)
     # every robot was reset onto its restored level's tile (within the spawn's xy offset)
     assert (fresh.base_pos_t[:, :2] - tiles[:, :2]).abs().max() <= fresh.xy_range + 1e-5
+
+
+def test_a_part_episode_that_times_out_keeps_its_level():
+    """Every env's first episode after a resume began part-way (init_at_random_ep_len): when it times out,
+    it ran too short to be judged against a whole episode's command distance. A whole episode that stood
+    still under a 1 m/s command goes down a level; the part-episodes that did the same keep theirs."""
+    import warnings
+
+    from tasks.cli import parse_train_args
+    from tasks.env import LocomotionEnv
+
+    _, task = parse_train_args(ROUGH)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = LocomotionEnv(task, device="cpu")
+    levels = {"levels": torch.full((4,), 2), "generator": env.curriculum.generator.get_state()}
+    env.load_state_dict({"curriculum": levels})  # as a resume does: every robot reset onto its level's tile
+    last = int(env.max_episode_length)  # the next step passes it: a time-out
+    env.episode_length_buf = torch.tensor([last, last, 0, 0])  # envs 0, 1: part-episodes about to time out
+    env._episode_length_t[2] = last  # env 2: a whole episode's last step
+    env.commands_t[:, 0], env.commands_t[:, 1] = 1.0, 0.0
+    _, _, done, _ = env.step(torch.zeros(4, env.num_actions))
+    assert done.tolist() == [1.0, 1.0, 1.0, 0.0]
+    assert env.curriculum.levels.tolist() == [2, 2, 1, 2]
 
 
 def test_resume_logs_no_episode_means_for_one_episode_length(tmp_path):

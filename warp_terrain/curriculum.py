@@ -119,7 +119,8 @@ class TerrainCurriculum:
         self.levels.copy_(levels.to(self.device))
         if not self.is_plane:
             self.env_origins.copy_(self.tile_origins[self.levels, self.types])
-        self.generator.set_state(state["generator"])
+        # a checkpoint loaded with map_location="cuda" brings it as a CUDA tensor; set_state takes a CPU one
+        self.generator.set_state(state["generator"].cpu())
 
     def mean_level(self) -> torch.Tensor:
         """Mean terrain level over all envs, a 0-dim float tensor on the device (no host sync)."""
