@@ -23,15 +23,18 @@ export PYTHONPATH=/root/site:$PWD/tools/gpu_site:$PWD PYTHONUNBUFFERED=1 WARP_CA
 quiet() { grep --line-buffered -v '^Module \|^Warp \|^   CUDA \|^   Devices:\|^     "\|^   Kernel cache:\|^     /'; }
 R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so it is copied flat below
 
-# name | task | extra arguments (max_iterations is each acceptance point). On 2026-12-14 (afternoon, H200) the
-# PopSAN learned the humanoid (tracking 0.74, episodes 96.5 %) but not A1 flat at 3e-4 or 1e-3 (0.23; the MLP
-# 0.93). What the humanoid task has and A1 flat lacks, as two A1-flat variants: a gait clock input, and
-# tracking weighted up against the penalties (x5). Beside them the first A1-rough (#5) and ANYmal-C (#6)
-# trainings since the command fix. RUNS_OVERRIDE (same format) replaces the list for one call.
-RUNS="a1_flat_popsan_clock|a1_flat|actor=popsan max_iterations=500 observations.gait_clock=true
-a1_flat_popsan_track5|a1_flat|actor=popsan max_iterations=500 rewards.tracking_lin_vel=5.0 rewards.tracking_ang_vel=2.5
+# name | task | extra arguments (max_iterations is each acceptance point). On 2026-12-14 (evening, H200) neither
+# the gait clock nor tracking x5 lifted the A1-flat PopSAN (0.24 / 0.30 at 400-500; the MLP 0.93): what the
+# humanoid's PopSAN (0.74) has besides is a narrower first layer (256, 256, 256), and the analysis of 2026-12-14
+# (docs/benchmarks.md) blames the steps on one minibatch jittering the others' means, so one minibatch per
+# epoch. Beside them the rough runs go on from the checkpoints of that evening (.devwheels/ckpt: Cassie from
+# 716, the last one before the resume that ran it with the wrong gains; ANYmal-C from 177; the A1-rough MLP
+# from 299). RUNS_OVERRIDE (same format) replaces the list for one call.
+RUNS="cassie_popsan|cassie|actor=popsan max_iterations=1500
+anymal_c_popsan|anymal_c|actor=popsan max_iterations=1500
 a1_rough_mlp|a1|actor=mlp max_iterations=1500
-anymal_c_popsan|anymal_c|actor=popsan max_iterations=1500"
+a1_flat_popsan_h256|a1_flat|actor=popsan max_iterations=500 policy.actor_hidden_dims=[256,256,256]
+a1_flat_popsan_mb1|a1_flat|actor=popsan max_iterations=500 ppo.num_mini_batches=1"
 RUNS=${RUNS_OVERRIDE:-$RUNS}
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ] || [ "$PHASE" = snn ]; then
