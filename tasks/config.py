@@ -65,7 +65,7 @@ class AssetCfg:
 class InitStateCfg:
     pos: tuple[float, float, float] = (0.0, 0.0, 1.0)
     rot: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)  # xyzw
-    # joint name substring -> default angle; the first matching key wins
+    # joint name substring -> default angle; the longest matching key wins (the most specific)
     default_joint_angles: dict[str, float] = field(default_factory=dict)
     joint_pos_scale_range: tuple[float, float] = (0.5, 1.5)  # reset: q = q_default * U(range)
     base_vel_range: float = 0.5  # reset: all 6 base velocities U(-r, r)
@@ -74,7 +74,7 @@ class InitStateCfg:
 
 @dataclass
 class ControlCfg:
-    # joint name substring -> gain; the first matching key wins
+    # joint name substring -> gain; the longest matching key wins (the most specific)
     stiffness: dict[str, float] = field(default_factory=lambda: {"joint": 10.0})
     damping: dict[str, float] = field(default_factory=lambda: {"joint": 1.0})
     action_scale: float = 0.5

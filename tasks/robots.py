@@ -46,10 +46,12 @@ class RobotInfo:
 
 
 def _match(name: str, table: dict[str, float], what: str) -> float:
-    for key, value in table.items():
-        if key in name:
-            return float(value)
-    raise KeyError(f"no {what} entry matches joint {name!r} (keys: {list(table)})")
+    """The value of the longest key of `table` contained in the joint `name`: the most specific entry wins,
+    whatever the dict's order ({"joint": 20, "knee_joint": 30} gives knees 30 and the rest 20)."""
+    hits = [key for key in table if key in name]
+    if not hits:
+        raise KeyError(f"no {what} entry matches joint {name!r} (keys: {list(table)})")
+    return float(table[max(hits, key=len)])
 
 
 def _short(label: str) -> str:

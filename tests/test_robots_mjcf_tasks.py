@@ -47,3 +47,13 @@ def test_humanoid_training_defaults():
     train, _ = parse_train_args(["task=humanoid", "device=cpu"])  # the PopSAN's fixed rate goes over the task's
     assert train.ppo.schedule == "fixed" and train.ppo.learning_rate == 3e-4
     assert task.sim.dt == pytest.approx(0.001) and task.sim.decimation == 10
+
+
+def test_the_most_specific_gain_key_wins_whatever_the_order():
+    from tasks.robots import _match
+
+    for table in ({"joint": 20.0, "knee_joint": 30.0}, {"knee_joint": 30.0, "joint": 20.0}):
+        assert _match("FL_knee_joint", table, "kp") == 30.0
+        assert _match("FL_hip_joint", table, "kp") == 20.0
+    with pytest.raises(KeyError, match="no kp entry matches joint 'toe'"):
+        _match("toe", {"joint": 20.0}, "kp")
