@@ -121,7 +121,9 @@ def main(argv: list[str]) -> int:
         per_it = (collect + learn) / iterations
         fps = steps * env.num_envs / per_it
         results[actor] = per_it
-        print(f"# {train.task}, {env.num_envs} envs, actor {actor}, T={train.timesteps}, on {name}: "
+        how = "".join(f", {flag}" for flag in ("graph_training", "backward_tf32")
+                      if actor == "popsan" and getattr(train.policy, flag))
+        print(f"# {train.task}, {env.num_envs} envs, actor {actor}, T={train.timesteps}{how}, on {name}: "
               f"{iterations} iterations of {steps} steps")
         print(f"  per iteration {per_it * 1e3:.1f} ms = collection {collect / iterations * 1e3:.1f} ms "
               f"(of which actor inference {inference / iterations * 1e3:.1f} ms) + learning "

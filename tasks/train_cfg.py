@@ -60,6 +60,9 @@ class PolicyCfg:
     graph_inference: bool = True
     # PPO update's forward + backward of the (single-stage) PopSAN replayed from CUDA graphs (warp_snn.graph_training)
     graph_training: bool = False
+    # the (single-stage) PopSAN's backward products as single TF32 products on CUDA instead of the exact TF32
+    # split (~1e-3 relative error on the gradients; the forward, which PPO's ratio compares, stays exact)
+    backward_tf32: bool = False
     # rsl-rl's running mean/variance normalisation of the actor's and the critic's observations (PopSAN's
     # original set-up; legged_gym and the paper's legged code feed the scaled observations as they are)
     obs_normalization: bool = False

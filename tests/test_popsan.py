@@ -281,3 +281,38 @@ def test_backward_gets_no_zero_gradients_for_the_spike_outputs():
     names = [e.name for e in prof.events()]
     assert "_PopSANNetworkBackward" in names
     assert "aten::zeros" not in names and "aten::zero_" not in names
+
+
+@pytest.mark.parametrize("device", devices())
+def test_backward_tf32_keeps_the_forward_and_bounds_the_gradient_error(device):
+    """`backward_tf32` changes only the backward's products: the same actions; gradients identical on the CPU
+    (no TF32 there), within TF32's rounding of the exact split ones on CUDA (a PPO-minibatch-sized call, where
+    the backward takes the split)."""
+    batch = 16384 if device.startswith("cuda") else 64  # 5 x 16384 rows: above the split's threshold
+    model = randomised_popsan(48, 12, (64, 32), 5, device, seed=4)
+    obs = torch.randn(batch, 48, device=device)
+    weights = torch.linspace(-1, 1, 12, device=device)
+    results = []
+    for tf32 in (False, True):
+        model.backward_tf32 = tf32
+        action = model(obs)
+        grads = torch.autograd.grad((action * weights).sum(), list(model.parameters()))
+        results.append((action.detach(), grads))
+    (exact_action, exact), (action, grads) = results
+    assert torch.equal(action, exact_action)
+    names = [name for name, _ in model.named_parameters()]
+    for name, g, g_exact in zip(names, grads, exact, strict=True):
+        if device.startswith("cuda"):
+            assert_grads_close(g, g_exact, name, rtol=2e-2)
+        else:
+            assert torch.equal(g, g_exact), name
+
+
+def test_backward_tf32_reaches_the_actor_from_the_training_config():
+    from tasks.cli import parse_train_args
+    from tasks.trainer import rsl_rl_config
+
+    train, _ = parse_train_args(["task=a1_flat", "device=cpu", "policy.backward_tf32=true"])
+    assert rsl_rl_config(train)["actor"]["backward_tf32"] is True
+    train, _ = parse_train_args(["task=a1_flat", "device=cpu", "stages=2", "policy.backward_tf32=true"])
+    assert "backward_tf32" not in rsl_rl_config(train)["actor"]  # the multi-stage actor keeps the exact split

@@ -37,6 +37,7 @@ class NetworkSpec:
     decoder_tanh: bool
     split: bool  # TF32-split products in the forward (CUDA only; the split weights are cached)
     split_backward: bool  # and in the backward, where the split of dL/dc costs launches of its own
+    backward_tf32: bool = False  # the backward's products as single TF32 ones instead (CUDA; ~1e-3 relative)
 
 
 def _empty(shape, like: torch.Tensor) -> torch.Tensor:
@@ -136,12 +137,13 @@ def network_backward(state: NetworkState, grad_action: torch.Tensor, spec: Netwo
     carry = 0.0 if spec.bernoulli_seed is not None else 1.0 - spec.encoder_threshold
     grads_params: list[torch.Tensor | None] = [None] * (2 * n)
     splits = [None] * n
-    if spec.split and spec.split_backward:
+    tf32 = spec.backward_tf32 and obs.is_cuda
+    if spec.split and spec.split_backward and not tf32:
         splits = [(s[: s.shape[0] // 2], s[s.shape[0] // 2:]) for s in stacked]
     grad_weighted = none = _empty((1, 1), obs)
     for index in reversed(range(n)):
         weight = params[2 * index]
-        grad_w, grad_in = spike_linear_grads(grad_currents, layers[index], weight, splits[index], index > 0)
+        grad_w, grad_in = spike_linear_grads(grad_currents, layers[index], weight, splits[index], index > 0, tf32)
         grads_params[2 * index] = grad_w if needs[7 + 2 * index] else None
         grads_params[2 * index + 1] = grad_currents.sum(dim=0) if needs[8 + 2 * index] else None
         if index == 0:
@@ -163,7 +165,7 @@ def network_backward(state: NetworkState, grad_action: torch.Tensor, spec: Netwo
     if need_encoder:
         # dL/dA = sum_t w_t dL/ds_t = (sum_t w_t dL/dc_t) W_1: the encoder's scan is in the weights w_t,
         # so its kernel runs as one step with no carry on dL/dA
-        grad_stimulation = input_grad(grad_weighted, params[0], splits[0])
+        grad_stimulation = input_grad(grad_weighted, params[0], splits[0], tf32)
         grad_mean_terms = _empty((batch, obs_dim, pop), obs)
         grad_std_terms = torch.empty_like(grad_mean_terms)
         launch(ek.pop_encode_backward, (batch, obs_dim, pop),

@@ -51,12 +51,14 @@ class PopSAN(PopulationActorBase):
         tf32_split: bool | str = "auto",
         graph_inference: bool = False,
         graph_training: bool = False,
+        backward_tf32: bool = False,
         seed: int = 0,
         device: torch.device | str | None = None,
     ):
         super().__init__()
         self.graph_inference = graph_inference
         self.graph_training = graph_training
+        self.backward_tf32 = backward_tf32  # the warp backend's backward products in TF32 on CUDA (warp_snn.synapse)
         self._graphs: dict = {}
         self._training_graphs = TrainingGraphs()
         self._splits: list[StackedSplit] = []
@@ -92,7 +94,7 @@ class PopSAN(PopulationActorBase):
         # the GPU, not the launch rate, bounds the time (PPO minibatches: yes; a 4096-row call: no)
         split_backward = use_tf32_split(rows, obs.device, self.tf32_split)
         spec = NetworkSpec(self.timesteps, self.encoder_params.threshold, seed, self.lif, self.decoder_tanh, split,
-                           split_backward)
+                           split_backward, self.backward_tf32)
         if len(self._splits) != len(self.synapses):
             self._splits = [StackedSplit() for _ in self.synapses]
 

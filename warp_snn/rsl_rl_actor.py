@@ -57,6 +57,7 @@ class PopSANActorModel(MLPModel):
         backend: str = "warp",
         graph_inference: bool = False,
         graph_training: bool = False,
+        backward_tf32: bool = False,
         obs_normalization: bool = False,
         distribution_cfg: dict | None = None,
         activation: str | None = None,  # accepted for config symmetry with MLPModel; a PopSAN has none
@@ -65,7 +66,8 @@ class PopSANActorModel(MLPModel):
         self.mlp = PopSAN(self.obs_dim, out_dim, hidden_dims=tuple(hidden_dims), pop_dim=pop_dim,
                           timesteps=timesteps, mean_range=tuple(mean_range), std_init=std_init,
                           encoding=encoding, decoder_tanh=decoder_tanh, backend=backend,
-                          graph_inference=graph_inference, graph_training=graph_training, check_inputs=False)
+                          graph_inference=graph_inference, graph_training=graph_training,
+                          backward_tf32=backward_tf32, check_inputs=False)
 
     @property
     def popsan(self) -> PopSAN:

@@ -5,10 +5,14 @@ accuracy: the weight is split into a TF32-representable high part (low 13 mantis
 the remainder, W = W_hi + W_lo, and W s = W_hi s + W_lo s, each product exact up to the fp32
 accumulation (the remainder keeps 11 of its 13 bits, an error below 2^-22 |W|). The backward splits
 the real-valued upstream gradient the same way (3 products for dL/ds, 2 for dL/dW). On the CPU, and
-with `tf32_split=False`, it is a plain fp32 `addmm`.
+with `tf32_split=False`, it is a plain fp32 `addmm`. `tf32=True` runs the backward's products instead as
+single TF32 products (one each; ~1e-3 relative error on the gradients, the forward stays exact, so PPO's
+rollout and update see the same actions).
 """
 
 from __future__ import annotations
+
+import contextlib
 
 import torch
 
@@ -30,15 +34,21 @@ class _TF32Scope:
         torch.backends.cuda.matmul.allow_tf32 = self.previous
 
 
+def _plain_scope(tf32: bool):
+    return _TF32Scope() if tf32 else contextlib.nullcontext()
+
+
 def spike_linear_grads(grad_out: torch.Tensor, spikes: torch.Tensor, weight: torch.Tensor,
-                       split: tuple[torch.Tensor, torch.Tensor] | None, need_spikes: bool):
+                       split: tuple[torch.Tensor, torch.Tensor] | None, need_spikes: bool, tf32: bool = False):
     """dL/dW (N, K) and, if `need_spikes`, dL/ds (M, K) of out = s W^T, from dL/dout (M, N).
 
-    `split` = (W_hi, W_lo) runs the TF32-split products (3 for dL/ds, 2 for dL/dW); None plain fp32.
+    `split` = (W_hi, W_lo) runs the TF32-split products (3 for dL/ds, 2 for dL/dW); None one product each,
+    in fp32, or with `tf32` in TF32.
     """
     if split is None:
-        grad_weight = grad_out.t() @ spikes
-        return grad_weight, (grad_out @ weight if need_spikes else None)
+        with _plain_scope(tf32):
+            grad_weight = grad_out.t() @ spikes
+            return grad_weight, (grad_out @ weight if need_spikes else None)
     g_hi, g_lo = split_tf32(grad_out)
     with _TF32Scope():
         grad_weight = g_hi.t() @ spikes
@@ -52,10 +62,13 @@ def _input_grad_split(g_hi, g_lo, w_hi, w_lo) -> torch.Tensor:
         return grad.addmm_(g_hi, w_lo).addmm_(g_lo, w_hi)
 
 
-def input_grad(grad_out: torch.Tensor, weight: torch.Tensor, split: tuple[torch.Tensor, torch.Tensor] | None):
-    """dL/ds = dL/dout W of out = s W^T (TF32-split products when `split` = (W_hi, W_lo) is given)."""
+def input_grad(grad_out: torch.Tensor, weight: torch.Tensor, split: tuple[torch.Tensor, torch.Tensor] | None,
+               tf32: bool = False):
+    """dL/ds = dL/dout W of out = s W^T (TF32-split products when `split` = (W_hi, W_lo) is given, else one
+    product, in TF32 with `tf32`)."""
     if split is None:
-        return grad_out @ weight
+        with _plain_scope(tf32):
+            return grad_out @ weight
     return _input_grad_split(*split_tf32(grad_out), *split)
 
 

@@ -5,7 +5,8 @@
 #        bash tools/gpu_site/session.sh train <seconds>   (the trainings of RUNS below, resumed where they stand)
 #        bash tools/gpu_site/session.sh all <seconds>     (both in one call, the trainings ending <seconds> after
 #                                                          the call's start: no idle gap for the pool to reclaim)
-#        bash tools/gpu_site/session.sh extra             (train benchmark at 16384 envs, env of the other robots)
+#        bash tools/gpu_site/session.sh extra             (train benchmark with policy.backward_tf32 and at 16384
+#                                                          envs, env of the other robots)
 #        bash tools/gpu_site/session.sh quick             (the bench's essentials in ~5 min)
 #        bash tools/gpu_site/session.sh snn               (graph tests + SNN benchmark, ~2 min)
 # A training goes on from, in this order: its run folder under /root/runs (an earlier call on this machine),
@@ -73,6 +74,11 @@ if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ] || [ "$PHA
 fi
 
 if [ "$PHASE" = extra ]; then
+  # the PopSAN's backward in single TF32 products (policy.backward_tf32) against the exact split, same call
+  G=""; [ -f /root/graph_ok ] && G="policy.graph_training=true"
+  timeout 200 python tools/profile.py train task=a1 num_envs=4096 iterations=3 policy.backward_tf32=true $G 2>&1 \
+    | quiet > $OUT/train_a1_bwtf32.txt
+  grep "^# \|per iteration" $OUT/train_a1_bwtf32.txt | tail -8
   timeout 200 python tools/profile.py train task=a1 num_envs=16384 iterations=3 2>&1 | quiet > $OUT/train_a1_16384.txt
   grep -v "^ " $OUT/train_a1_16384.txt | tail -12
   for t in anymal_c cassie humanoid; do
