@@ -124,8 +124,8 @@ def _clear_saved_dicts(base, saved: dict):
     """Empty every dict field of `base` that `saved` sets, recursing through nested dataclasses.
 
     OmegaConf merges a dict into a dict key by key, so a saved `control.stiffness` of
-    {"hip_flexion": 200, ...} merged into the default {"joint": 10} would keep the default's key in
-    front, and the first-match gain lookup would give Cassie's `*_joint_*` joints a Kp of 10."""
+    {"hip_flexion": 200, ...} merged into the default {"joint": 10} kept the default's key as well (with
+    the first-match gain lookup of the time, Cassie's `*_joint_*` joints resumed with a Kp of 10)."""
     for key, value in saved.items():
         current = getattr(base, key, None)
         if dataclasses.is_dataclass(current) and isinstance(value, dict):
