@@ -453,6 +453,34 @@ def test_rough_terrain_task():
     assert (h_above > 0.15).all() and (h_above < 0.4).all()
 
 
+def test_height_scan_observation_follows_the_base_yaw():
+    """The policy's 187 height columns are legged_gym's: clip(base z - 0.5 - h, -1, 1) x 5 at the 17 x 11 grid
+    (x outer) rotated by the base's yaw, here checked against heights looked up at hand-rotated points."""
+    over = {"terrain.num_rows": 3, "terrain.num_cols": 2, "terrain.max_init_terrain_level": 2, "env.seed": 1,
+            "noise.add_noise": False}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rough = tasks.make("a1", num_envs=2, device="cpu", **over)
+    # the top level: a slope and stairs
+    rough.load_state_dict({"curriculum": {"levels": torch.full((2,), 2),
+                                          "generator": rough.curriculum.generator.get_state()}})
+    yaws = torch.tensor([math.pi / 2, 0.5])
+    q = wp.to_torch(rough.state.joint_q).view(2, -1)
+    q[:, 3:7] = torch.stack([torch.zeros(2), torch.zeros(2), (yaws / 2).sin(), (yaws / 2).cos()], 1)  # xyzw
+    q[:, 0] += 2.5  # off the tile's central platform
+    obs = rough.refresh()
+    xs, ys = torch.linspace(-0.8, 0.8, 17), torch.linspace(-0.5, 0.5, 11)
+    gx, gy = torch.meshgrid(xs, ys, indexing="ij")
+    body = torch.stack([gx.flatten(), gy.flatten()], 1)  # (187, 2)
+    cos, sin = yaws.cos()[:, None], yaws.sin()[:, None]
+    world = torch.stack([cos * body[:, 0] - sin * body[:, 1], sin * body[:, 0] + cos * body[:, 1]], 2)
+    world = world + rough.base_pos_t[:, None, :2]
+    h = rough.scanner.heights_at(world.reshape(-1, 2)).reshape(2, -1)
+    expected = ((rough.base_pos_t[:, 2:3] - 0.5 - h).clamp(-1.0, 1.0) * 5.0)
+    torch.testing.assert_close(obs["policy"][:, 48:], expected, atol=1e-4, rtol=0)
+    assert (expected.std(dim=1) > 0.05).all()  # the robots stand on uneven ground: the check can tell
+
+
 def test_gait_clock_observation():
     """observations.gait_clock appends [sin, cos](2 pi t / period) after the actions, noise-free, and shifts the
     privileged terms; the pbrs layout refuses it."""
