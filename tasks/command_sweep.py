@@ -61,15 +61,18 @@ def with_command_noise(obs, columns: tuple[int, torch.Tensor], sigma: float, gen
 
 def command_response(train, task, state_dict: dict, commands: list[list[float]], num_envs: int, steps: int,
                      settle_steps: int, device: str, command_noise: float = 0.0,
-                     seed: int = 0) -> list[CommandResponse]:
-    """Roll the deterministic policy out under each command in turn (a fresh env per command), the policy
-    seeing the commands with `command_noise` (std, command units) of Gaussian noise, reproducible from `seed`."""
+                     seed: int = 0, terrain_level: int | None = None) -> list[CommandResponse]:
+    """Roll the deterministic policy out under each command in turn (a fresh env per command, its robots held
+    on `terrain_level` if given), the policy seeing the commands with `command_noise` (std, command units) of
+    Gaussian noise, reproducible from `seed`."""
     from .env import LocomotionEnv  # noqa: PLC0415
 
     check_sweep(commands, steps, settle_steps, command_noise)
     rows = []
     for command in commands:
         env = LocomotionEnv(deterministic_task_cfg(task, num_envs, command), device=device)
+        if terrain_level is not None:
+            env.hold_terrain_level(terrain_level)
         actor = build_actor(train, env, state_dict)
         lin_vel, ang_vel = wp.to_torch(env.lin_vel_b), wp.to_torch(env.ang_vel_b)
         sums = torch.zeros(5, device=env.device)  # vx, vy, yaw rate, tracking lin, tracking ang

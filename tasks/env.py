@@ -987,8 +987,18 @@ class LocomotionEnv:
             # clear MuJoCo's warm start etc. of the reset worlds; flags=0 leaves our joint state alone
             self.solver.reset(self.state, world_mask=self.world_mask, flags=0)
 
+    def hold_terrain_level(self, level: int) -> None:
+        """Every robot on terrain level `level` from now on: all envs reset onto its tiles, and the curriculum
+        no longer moves them (replays at one difficulty; legged_gym's play instead draws the levels)."""
+        if self.curriculum is None:
+            raise ValueError(f"a terrain level needs a rough-terrain task; {self.cfg.name!r} runs on a plane")
+        self.curriculum.hold(level)
+        self.reset()
+
     def _update_curriculum(self) -> None:
         cur = self.curriculum
+        if cur.held:
+            return
         done = self.reset_buf > 0
         dist = torch.linalg.vector_norm(self.base_pos_t[:, :2] - self.env_origins[:, :2], dim=1)
         cmd_dist = torch.linalg.vector_norm(self.commands_t[:, :2], dim=1) * self.cfg.env.episode_length_s

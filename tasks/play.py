@@ -34,6 +34,9 @@ class PlayCfg:
     # test: 0.1 / 0.2 / 0.3); the tracking terms score the true command
     command_noise: float = 0.0
     noise_seed: int = 0  # the command noise's random stream
+    # rough-terrain tasks: every robot on this curriculum level (row), held there; None: the task's own
+    # initial levels, moved by the curriculum as in training
+    terrain_level: int | None = None
     device: str = "auto"
 
 
@@ -107,6 +110,8 @@ def play(cfg: PlayCfg, train, task, state_dict: dict) -> dict:
     from .usd_rollout import UsdRolloutWriter  # noqa: PLC0415
 
     env = LocomotionEnv(deterministic_task_cfg(task, cfg.num_envs, cfg.command), device=cfg.device)
+    if cfg.terrain_level is not None:
+        env.hold_terrain_level(cfg.terrain_level)
     actor = build_actor(train, env, state_dict)
     writer = None
     if cfg.usd:

@@ -151,6 +151,20 @@ def test_state_loaded_onto_cuda_is_accepted(terrain):
     assert torch.equal(resumed.levels, run.levels)
 
 
+def test_hold_keeps_every_env_on_one_level(terrain):
+    cur = TerrainCurriculum(terrain, 12, max_init_level=3, seed=5)
+    origins_view = cur.env_origins
+    cur.hold(4)
+    assert cur.levels.tolist() == [4] * 12 and cur.env_origins is origins_view
+    torch.testing.assert_close(cur.env_origins, cur.tile_origins[cur.levels, cur.types])
+    ids = torch.arange(12)
+    cur.update(ids, torch.full((12,), 10.0), torch.zeros(12))  # would move every env up a level
+    cur.update(ids, torch.zeros(12), torch.full((12,), 10.0))  # and down
+    assert cur.levels.tolist() == [4] * 12
+    with pytest.raises(ValueError, match="terrain level must be an int in"):
+        cur.hold(terrain.num_rows)
+
+
 def test_state_of_another_size_or_range_is_refused(terrain):
     cur = TerrainCurriculum(terrain, 8, max_init_level=2)
     with pytest.raises(ValueError, match="shape"):

@@ -198,6 +198,7 @@ def test_play_sweep_command_noise_reaches_only_the_policy_commands(run_dir, caps
     (["sweep=[[0.4,0,0]]", "command_noise=-1"], "command_noise must be >= 0"),
     (["sweep=[[0.4,0,0]]", "usd=x.usda"], "sweep= prints the command-response table only"),
     (["sweep=[[0.4,0,0]]", "steps=10", "settle_steps=10"], "settle_steps must be in [0, steps)"),
+    (["sweep=[[0.4,0,0]]", "terrain_level=1"], "terrain_level= needs a rough-terrain task; 'a1_flat' runs on a plane"),
 ])
 def test_play_sweep_errors(run_dir, extra, message, capsys):
     assert load_tool("play").main([f"checkpoint={run_dir}", "device=cpu", *extra]) == 2
@@ -433,6 +434,32 @@ def test_a_part_episode_that_times_out_keeps_its_level():
     _, _, done, _ = env.step(torch.zeros(4, env.num_actions))
     assert done.tolist() == [1.0, 1.0, 1.0, 0.0]
     assert env.curriculum.levels.tolist() == [2, 2, 1, 2]
+
+
+def test_a_held_terrain_level_stays_put():
+    """play.py terrain_level=: every robot reset onto that level's tiles, and episodes that would move them
+    (here: standing still under a 1 m/s command, so down a level) leave them there."""
+    import warnings
+
+    from tasks.cli import parse_train_args
+    from tasks.env import LocomotionEnv
+
+    _, task = parse_train_args(ROUGH)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = LocomotionEnv(task, device="cpu")
+    env.hold_terrain_level(2)
+    cur = env.curriculum
+    tiles = cur.tile_origins[cur.levels, cur.types]
+    assert cur.levels.tolist() == [2, 2, 2, 2]
+    assert (env.base_pos_t[:, :2] - tiles[:, :2]).abs().max() <= env.xy_range + 1e-5
+    env._episode_length_t.fill_(int(env.max_episode_length))  # whole episodes, all ending on the next step
+    env.commands_t[:, 0], env.commands_t[:, 1] = 1.0, 0.0
+    _, _, done, _ = env.step(torch.zeros(4, env.num_actions))
+    assert done.all() and cur.levels.tolist() == [2, 2, 2, 2]
+    torch.testing.assert_close(env.env_origins, tiles)
+    with pytest.raises(ValueError, match=r"terrain level must be an int in \[0, 3\], got 4"):
+        env.hold_terrain_level(4)
 
 
 def test_resume_logs_no_episode_means_for_one_episode_length(tmp_path):

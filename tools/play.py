@@ -3,6 +3,7 @@ plot=tracking.png export=policy command=[0.5,0,0]`.
 `python tools/play.py checkpoint=<path> sweep=[[0.5,0,0],[-0.5,0,0],[0,0,1]] num_envs=8 steps=150` prints a
 command-response table instead: per command the mean measured velocities and tracking terms
 (`command_noise=0.2`: the policy sees the commands with Gaussian noise of that std, the paper's robustness test).
+`terrain_level=3` (rough-terrain tasks) holds every robot on that curriculum level.
 
 Runs deterministically (noise, pushes, randomization off; fixed command), writes the rollout as USD
 (every body time-sampled, terrain included), plots commanded vs measured base velocity and joint
@@ -19,6 +20,15 @@ from omegaconf.errors import OmegaConfBaseException
 
 from tasks import checkpoint
 from tasks.cli import ConfigError, default_device, parse_dotlist, resume_configs
+
+
+def check_terrain_level(task, level: int) -> None:
+    """ConfigError unless the task has curriculum terrain and `level` is one of its rows."""
+    if task.terrain.mesh_type != "heightfield":
+        raise ConfigError(f"terrain_level= needs a rough-terrain task; {task.name!r} runs on a plane")
+    if not 0 <= level < task.terrain.num_rows:
+        raise ConfigError(f"terrain_level must lie in [0, {task.terrain.num_rows - 1}] (terrain.num_rows "
+                          f"{task.terrain.num_rows}), got {level}")
 
 
 def main(argv: list[str]) -> int:
@@ -50,6 +60,8 @@ def main(argv: list[str]) -> int:
         _, payload = checkpoint.load_resume(cfg.checkpoint, map_location=cfg.device)
         train, task = resume_configs(payload["config"], [])
         train.device = cfg.device
+        if cfg.terrain_level is not None:
+            check_terrain_level(task, cfg.terrain_level)
     except (ConfigError, checkpoint.CheckpointError, ValueError) as exc:
         print(f"play.py: error: {exc}", file=sys.stderr)
         return 2
@@ -57,7 +69,7 @@ def main(argv: list[str]) -> int:
         from tasks.command_sweep import command_response, format_table  # noqa: PLC0415
 
         rows = command_response(train, task, payload["actor_state_dict"], cfg.sweep, cfg.num_envs, cfg.steps,
-                                cfg.settle_steps, cfg.device, cfg.command_noise, cfg.noise_seed)
+                                cfg.settle_steps, cfg.device, cfg.command_noise, cfg.noise_seed, cfg.terrain_level)
         print(format_table(rows))
         return 0
     result = play(cfg, train, task, payload["actor_state_dict"])

@@ -35,7 +35,8 @@ class TerrainCurriculum:
     [0, num_rows) for the updated envs (legged_gym instead keeps the initial random level).
     Types are assigned evenly by env index: type = floor(i * num_cols / N).
     On a plane terrain the levels and types stay 0 and the origins form a grid of
-    terrain.cfg.env_spacing (legged_gym); `update` leaves them unchanged.
+    terrain.cfg.env_spacing (legged_gym); `update` leaves them unchanged. `hold(level)` puts every env on
+    one level and keeps it there (replays and evaluations at one difficulty).
     """
 
     def __init__(
@@ -53,6 +54,7 @@ class TerrainCurriculum:
         self.num_envs = int(num_envs)
         self.device = torch.device(terrain.torch_device if device is None else device)
         self.curriculum = bool(curriculum)
+        self.held = False  # set by hold(): updates leave the levels as they are
         self.is_plane = terrain.is_plane
         self.num_levels = terrain.num_rows
         self.num_types = terrain.num_cols
@@ -85,7 +87,7 @@ class TerrainCurriculum:
         |base_xy - origin_xy|); command_distance: (len(env_ids),) distance the command asked for
         (legged_gym: |cmd_xy| * episode_length_s). Call it on reset, not on the very first reset.
         """
-        if self.is_plane or env_ids.numel() == 0:
+        if self.is_plane or self.held or env_ids.numel() == 0:
             return
         ids = env_ids.to(device=self.device, dtype=torch.int64)
         if self.curriculum:
@@ -100,6 +102,16 @@ class TerrainCurriculum:
             level = torch.randint(0, self.num_levels, ids.shape, generator=self.generator, device=self.device)
         self.levels[ids] = level
         self.env_origins[ids] = self.tile_origins[level, self.types[ids]]
+
+    def hold(self, level: int) -> None:
+        """Every env on `level` (origins rewritten in place), kept there by every later update."""
+        top = 0 if self.is_plane else self.num_levels - 1
+        if not isinstance(level, int) or not 0 <= level <= top:
+            raise ValueError(f"terrain level must be an int in [0, {top}], got {level!r}")
+        self.levels.fill_(level)
+        if not self.is_plane:
+            self.env_origins.copy_(self.tile_origins[self.levels, self.types])
+        self.held = True
 
     def state_dict(self) -> dict:
         """Levels and the random stream, for a checkpoint: a resumed run goes on from the levels its robots
