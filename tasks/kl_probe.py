@@ -20,6 +20,7 @@ import copy
 import torch
 
 from .benchmark import float_list, parse_options
+from .policy_shift import policy_shift
 
 
 def update_kls(alg, rollout, lr: float) -> list[float]:
@@ -67,11 +68,8 @@ def objective_changes(actor, held_out, clip: float, advantage_stats: tuple[float
     mean, std = advantage_stats
     adv = (held_out.advantages.flatten(0, 1).reshape(-1) - mean) / (std + 1e-8)
     old_params = tuple(p.flatten(0, 1) for p in held_out.distribution_params)
-    with torch.no_grad():
-        actor(obs, stochastic_output=True)
-        log_prob = actor.get_output_log_prob(held_out.actions.flatten(0, 1))
-        kl = actor.get_kl_divergence(old_params, actor.output_distribution_params)
-    ratio = torch.exp(log_prob - held_out.actions_log_prob.flatten(0, 1).reshape(-1))
+    kl, ratio = policy_shift(actor, obs, held_out.actions.flatten(0, 1), held_out.actions_log_prob.flatten(0, 1),
+                             old_params)
     clipped = torch.minimum(adv * ratio, adv * ratio.clamp(1.0 - clip, 1.0 + clip))
     return float((adv * (ratio - 1.0)).mean()), float((clipped - adv).mean()), float(kl.mean())
 

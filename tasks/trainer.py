@@ -21,6 +21,7 @@ import torch
 from rsl_rl.algorithms import PPO
 
 from . import checkpoint
+from .policy_shift import rollout_shift
 from .train_cfg import TrainCfg, stage_timesteps
 
 POPSAN_ACTOR = "warp_snn.rsl_rl_actor:PopSANActorModel"
@@ -159,6 +160,7 @@ def init_distributed(train: TrainCfg) -> dict | None:
 
 class Trainer:
     EPISODE_MEANS = ("Train/mean_reward", "Train/mean_episode_length", "Episode_Reward/")
+    SHIFT_ENVS = 512  # rollout envs whose samples score each update's policy shift (512 x 24 steps)
 
     def __init__(self, train: TrainCfg, task_cfg, env, log_dir: str | None, resume_payload: dict | None = None,
                  multi_gpu: dict | None = None):
@@ -272,9 +274,10 @@ class Trainer:
             losses = self.alg.update()
             self._sync()
             t2 = time.perf_counter()
+            shift = rollout_shift(self.alg.actor, self.alg.storage, self.alg.clip_param, self.SHIFT_ENVS)
             self.iteration += 1
             self.last_learn_time = t2 - t1
-            self._log(losses, stats, t1 - t0, t2 - t1, steps, start_it, total, wall_start)
+            self._log(losses, stats, t1 - t0, t2 - t1, steps, start_it, total, wall_start, shift)
             stats.reset_window()
             if self.distributed:  # a signal may reach the ranks in different iterations: stop them together
                 import torch.distributed as dist  # noqa: PLC0415
@@ -290,7 +293,7 @@ class Trainer:
         if self.writer is not None:
             self.writer.flush()
 
-    def _log(self, losses, stats, collect, learn, steps, start_it, total, wall_start) -> None:
+    def _log(self, losses, stats, collect, learn, steps, start_it, total, wall_start, shift) -> None:
         scalars = stats.summary()
         if self.iteration <= self._quiet_until:
             scalars = {k: v for k, v in scalars.items() if not k.startswith(self.EPISODE_MEANS)}
@@ -298,6 +301,8 @@ class Trainer:
         scalars.update({f"Loss/{k}": float(v) for k, v in losses.items()})
         scalars["Loss/learning_rate"] = float(self.alg.learning_rate)
         scalars["Policy/mean_std"] = float(self.actor.output_std.detach().mean())
+        # how far the whole update moved the rollout's policy (after it, on SHIFT_ENVS envs' samples)
+        scalars["Policy/update_kl"], scalars["Policy/update_clip_fraction"] = (float(v) for v in shift)
         scalars["Perf/total_fps"] = fps
         scalars["Perf/collection_time"] = collect
         scalars["Perf/learning_time"] = learn

@@ -111,6 +111,24 @@ def test_episodes_begun_from_shifted_counters_are_left_out_of_the_means():
     assert stats.summary() == {}  # nothing ended, and the env had no whole episode of x yet
 
 
+def _scalars(run: str, tag: str) -> list[float]:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(run, size_guidance={"scalars": 0})
+    acc.Reload()
+    return [e.value for e in acc.Scalars(tag)]
+
+
+def test_each_update_logs_how_far_it_moved_the_rollout_policy(run_dir, tmp_path):
+    """Policy/update_kl and update_clip_fraction: positive after a real update, exactly 0 after one at rate 0."""
+    kl, clipped = _scalars(run_dir, "Policy/update_kl"), _scalars(run_dir, "Policy/update_clip_fraction")
+    assert len(kl) == 2 and all(v > 0 for v in kl) and all(0.0 <= v <= 1.0 for v in clipped)
+    assert load_tool("train").main([*SMALL, "max_iterations=1", "ppo.learning_rate=0", f"log_root={tmp_path}",
+                                    "run_name=still"]) == 0
+    (still,) = glob.glob(os.path.join(tmp_path, "a1_flat", "*still"))
+    assert _scalars(still, "Policy/update_kl") == [0.0] and _scalars(still, "Policy/update_clip_fraction") == [0.0]
+
+
 def test_truncated_checkpoint_is_refused_and_previous_kept(run_dir, tmp_path, capsys):
     copy = str(tmp_path / "run")
     shutil.copytree(run_dir, copy)
