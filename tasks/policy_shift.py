@@ -14,12 +14,13 @@ import torch
 
 def policy_shift(actor, observations, actions, old_log_prob, old_params) -> tuple[torch.Tensor, torch.Tensor]:
     """(KL (B,), ratio (B,)) of the actor's current weights against the rollout's distribution parameters
-    `old_params` and log-probabilities `old_log_prob` of `actions`; device tensors, no host sync."""
-    with torch.no_grad():
+    `old_params` and log-probabilities `old_log_prob` of `actions`; device tensors, no host sync. Runs in
+    inference mode, as the rollout does (the same path: the PopSAN's inference CUDA graph on the GPU)."""
+    with torch.inference_mode():
         actor(observations, stochastic_output=True)
         log_prob = actor.get_output_log_prob(actions)
         kl = actor.get_kl_divergence(old_params, actor.output_distribution_params)
-    return kl, torch.exp(log_prob - old_log_prob.reshape(-1))
+        return kl, torch.exp(log_prob - old_log_prob.reshape(-1))
 
 
 def rollout_shift(actor, storage, clip: float, max_envs: int) -> tuple[torch.Tensor, torch.Tensor]:
