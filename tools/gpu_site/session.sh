@@ -90,8 +90,9 @@ fi
 if [ "$PHASE" = train ] || [ "$PHASE" = all ]; then
   [ "$PHASE" = all ] && TRAIN_S=$((TRAIN_S - SECONDS))
   [ $TRAIN_S -gt 60 ] || { echo "no time left for training ($TRAIN_S s)"; exit 0; }
-  # checkpoints carried back in: each becomes a run folder to resume
-  for f in .devwheels/ckpt/*__model_*.pt; do
+  # checkpoints carried back in: each becomes a run folder to resume (/root/ckpt_in: copied there by a call of
+  # their own, where carrying them with p5 and the kernel cache would pass the 64 MiB a call may carry)
+  for f in .devwheels/ckpt/*__model_*.pt /root/ckpt_in/*__model_*.pt; do
     [ -f "$f" ] || continue
     b=$(basename $f); task=${b%%__*}; rest=${b#*__}; run=${rest%%__*}
     [ -d $R/$task/$run ] || { mkdir -p $R/$task/$run && cp $f $R/$task/$run/${rest#*__}; }
