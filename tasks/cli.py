@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import os
 
 import torch
 from omegaconf import OmegaConf
@@ -17,7 +18,7 @@ from omegaconf.errors import OmegaConfBaseException
 from . import registry
 from .registry import valid_keys
 from .config import LocomotionCfg, resolve_timing, validate
-from .train_cfg import ACTORS, POPSAN_PPO_DEFAULTS, TrainCfg
+from .train_cfg import ACTORS, DISTILL_DEFAULTS, POPSAN_PPO_DEFAULTS, TrainCfg
 
 
 class ConfigError(ValueError):
@@ -70,6 +71,8 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
     task_defaults = registry.train_defaults(str(task_name))
     if train_part.get("actor", task_defaults.get("actor", TrainCfg.actor)) == "popsan":
         task_defaults.update(POPSAN_PPO_DEFAULTS)
+    if train_part.get("teacher"):
+        task_defaults.update(DISTILL_DEFAULTS)
     defaults = OmegaConf.to_container(OmegaConf.from_dotlist([f"{k}={v}" for k, v in task_defaults.items()]))
     train: TrainCfg = _merge(TrainCfg(), OmegaConf.merge(defaults, train_part), "training", train_keys)
     if train.actor not in ACTORS:
@@ -80,6 +83,12 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
         raise ConfigError(f"stages and final_timesteps must be >= 1, got {train.stages}, {train.final_timesteps}")
     if train.stages > 1 and train.actor != "popsan":
         raise ConfigError("stages > 1 needs actor=popsan")
+    for key in ("teacher", "init"):
+        source = getattr(train, key)
+        if source is not None and not os.path.exists(source):
+            raise ConfigError(f"{key}: {source!r} does not exist (a run directory or a model_<iteration>.pt file)")
+    if train.teacher is not None and train.init is not None:
+        raise ConfigError("teacher= distils a fresh actor and init= starts PPO from trained weights: pass one")
     if train.save_interval < 1:
         raise ConfigError(f"save_interval must be >= 1, got {train.save_interval}")
     if train.device == "auto":

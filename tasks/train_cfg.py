@@ -20,6 +20,10 @@ ACTORS = ("popsan", "mlp")
 # 1e-2 cap and its last layers die. A fixed rate avoids both; `ppo.schedule=adaptive` restores legged_gym's.
 POPSAN_PPO_DEFAULTS = {"ppo.schedule": "fixed", "ppo.learning_rate": 3e-4}
 
+# With a teacher the student acts with a fixed std (distillation trains only its mean): small enough that the
+# states it visits stay near the teacher's gait, large enough to visit states off it (DAgger).
+DISTILL_DEFAULTS = {"policy.init_noise_std": 0.2}
+
 
 def stage_timesteps(stages: int, final_timesteps: int) -> tuple[int, ...]:
     """T per stage, decreasing by one per stage to `final_timesteps` (the paper's schedule)."""
@@ -41,6 +45,18 @@ class PPOCfg:
     gamma: float = 0.99
     lam: float = 0.95
     max_grad_norm: float = 1.0
+
+
+@dataclass
+class DistillCfg:
+    """rsl-rl's `Distillation` (used when `teacher=` is given): the student's mean regresses onto the teacher's
+    actions on the states the student visits, one optimizer step per `gradient_length` rollout steps of all envs."""
+
+    learning_rate: float = 1e-3
+    num_learning_epochs: int = 2
+    gradient_length: int = 1
+    max_grad_norm: float | None = 1.0
+    loss_type: str = "mse"  # or "huber"
 
 
 @dataclass
@@ -90,5 +106,11 @@ class TrainCfg:
     # then come a few per step instead of all envs at once every episode length (legged_gym's default)
     init_at_random_ep_len: bool = True
     multi_gpu: bool = False
+    # a trained run (dir or checkpoint) whose actor the new actor is distilled from (tasks/distillation.py)
+    teacher: str | None = None
+    # a checkpoint whose actor and critic weights a new run starts from (a fresh optimizer, iteration 0): e.g. a
+    # distilled PopSAN fine-tuned with PPO
+    init: str | None = None
+    distill: DistillCfg = field(default_factory=DistillCfg)
     ppo: PPOCfg = field(default_factory=PPOCfg)
     policy: PolicyCfg = field(default_factory=PolicyCfg)

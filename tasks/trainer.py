@@ -20,7 +20,7 @@ import time
 import torch
 from rsl_rl.algorithms import PPO
 
-from . import checkpoint
+from . import checkpoint, distillation
 from .policy_shift import rollout_shift
 from .train_cfg import TrainCfg, stage_timesteps
 
@@ -173,14 +173,25 @@ class Trainer:
         self.rsl_cfg["multi_gpu"] = multi_gpu
         torch.manual_seed(train.seed)
         obs = env.get_observations()
-        self.alg: PPO = PPO.construct_algorithm(obs, env, self.rsl_cfg, self.device)
+        self.teacher = None
+        if train.teacher is not None:  # distillation: rsl-rl's Distillation instead of PPO (tasks/distillation.py)
+            self.teacher = (distillation.teacher_from_checkpoint(resume_payload) if resume_payload is not None
+                            else distillation.load_teacher(train.teacher, task_cfg, env.num_actions))
+            self.alg = distillation.build(obs, env, self.rsl_cfg, self.teacher, train, self.device)
+        else:
+            self.alg: PPO = PPO.construct_algorithm(obs, env, self.rsl_cfg, self.device)
         self.iteration = 0
         if resume_payload is not None:
-            self.alg.load(resume_payload, None, strict=True)
+            if self.teacher is not None:
+                distillation.load_payload(self.alg, resume_payload)
+            else:
+                self.alg.load(resume_payload, None, strict=True)
             self.iteration = int(resume_payload["iter"])
             # the curriculum levels (checkpoints from before 2026-12-14 have none: levels start afresh)
             if resume_payload.get("env_state") is not None:
                 env.load_state_dict(resume_payload["env_state"])
+        elif train.init is not None:
+            self._init_weights(train.init)
         if multi_gpu is not None:
             self.alg.broadcast_parameters()
         self.writer = None
@@ -192,6 +203,22 @@ class Trainer:
         self.last_checkpoint: str | None = None
         self.stop_requested = False
         self._quiet_until = 0  # iterations up to this one log no episode means (set by learn after a resume)
+
+    def _init_weights(self, source: str) -> None:
+        """The actor's and critic's weights (with their normalisers and std) from a checkpoint; the optimizer,
+        the iteration and the curriculum start afresh."""
+        from .cli import ConfigError  # noqa: PLC0415
+
+        try:
+            path, payload = checkpoint.load_resume(source)
+            self.alg.actor.load_state_dict(payload["actor_state_dict"], strict=True)
+            self.alg.critic.load_state_dict(payload["critic_state_dict"], strict=True)
+        except checkpoint.CheckpointError as exc:
+            raise ConfigError(f"init: {exc}") from None
+        except RuntimeError as exc:  # load_state_dict: other sizes or another actor type
+            first = str(exc).splitlines()[0]
+            raise ConfigError(f"init: {path!r} holds networks of another shape than this run's ({first}); "
+                              "pass the actor and policy.* settings it was trained with") from None
 
     def request_stop(self, *_) -> None:
         """Finish the current iteration, write a checkpoint and return from `learn` (a signal handler)."""
@@ -229,7 +256,7 @@ class Trainer:
         return {"train": dataclasses.asdict(self.train), "task": dataclasses.asdict(self.task_cfg)}
 
     def save(self) -> str:
-        payload = self.alg.save()
+        payload = self.alg.save() if self.teacher is None else distillation.save_payload(self.alg, self.teacher)
         payload["iter"] = self.iteration
         payload["config"] = self.config_dict()
         payload["infos"] = {"obs_dim": self.actor.obs_dim, "num_actions": self.env.num_actions}
@@ -274,7 +301,8 @@ class Trainer:
             losses = self.alg.update()
             self._sync()
             t2 = time.perf_counter()
-            shift = rollout_shift(self.alg.actor, self.alg.storage, self.alg.clip_param, self.SHIFT_ENVS)
+            shift = (rollout_shift(self.alg.actor, self.alg.storage, self.alg.clip_param, self.SHIFT_ENVS)
+                     if self.teacher is None else None)
             self.iteration += 1
             self.last_learn_time = t2 - t1
             self._log(losses, stats, t1 - t0, t2 - t1, steps, start_it, total, wall_start, shift)
@@ -302,7 +330,8 @@ class Trainer:
         scalars["Loss/learning_rate"] = float(self.alg.learning_rate)
         scalars["Policy/mean_std"] = float(self.actor.output_std.detach().mean())
         # how far the whole update moved the rollout's policy (after it, on SHIFT_ENVS envs' samples)
-        scalars["Policy/update_kl"], scalars["Policy/update_clip_fraction"] = (float(v) for v in shift)
+        if shift is not None:
+            scalars["Policy/update_kl"], scalars["Policy/update_clip_fraction"] = (float(v) for v in shift)
         scalars["Perf/total_fps"] = fps
         scalars["Perf/collection_time"] = collect
         scalars["Perf/learning_time"] = learn
@@ -323,7 +352,8 @@ class Trainer:
         bar = "#" * filled + "-" * (width - filled)
         parts = [f"it {self.iteration}/{total} [{bar}]", f"{fps / 1e3:.1f}k steps/s"]
         for key, label in (("Train/mean_reward", "reward"), ("Train/mean_episode_length", "ep len"),
-                           ("Episode_Reward/tracking_lin_vel", "lin vel"), ("Curriculum/terrain_level", "level")):
+                           ("Episode_Reward/tracking_lin_vel", "lin vel"), ("Curriculum/terrain_level", "level"),
+                           ("Loss/behavior", "bc loss")):
             value = scalars.get(key)
             if value is not None and math.isfinite(value):
                 parts.append(f"{label} {value:.3g}")

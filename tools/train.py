@@ -4,7 +4,8 @@ Every argument is `key=value` (OmegaConf syntax): training keys (task, num_envs,
 max_iterations, device, policy_hz, run_name, resume, save_interval, ppo.*, policy.*) and any dotted key
 of the task config (rewards.torques=-2e-4, commands.ranges.lin_vel_x=[0,1], ...). `--help` lists all
 keys with their defaults. `resume=<run dir or checkpoint>` continues a run with its saved config
-(only max_iterations and device may change). SIGTERM or Ctrl-C stops after the running iteration with a
+(only max_iterations and device may change). `teacher=<run>` distils the actor from a trained one (DAgger,
+rsl-rl's Distillation); `init=<checkpoint>` starts PPO from a checkpoint's actor and critic. SIGTERM or Ctrl-C stops after the running iteration with a
 checkpoint (a second Ctrl-C interrupts at once).
 """
 
@@ -51,7 +52,11 @@ def main(argv: list[str]) -> int:
         return 2
     task.env.seed = train.seed
     env = LocomotionEnv(task, device=train.device)
-    trainer = Trainer(train, task, env, log_dir, resume_payload=payload, multi_gpu=rank)
+    try:
+        trainer = Trainer(train, task, env, log_dir, resume_payload=payload, multi_gpu=rank)
+    except ConfigError as exc:  # teacher= or init= that does not fit this run
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        return 2
     print(f"task {train.task}: {env.num_envs} envs on {train.device}, actor {train.actor}, log dir {log_dir}")
     with trainer.stop_on_signals():
         trainer.learn()

@@ -26,16 +26,18 @@ R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so
 
 # name | task | extra arguments (max_iterations is each acceptance point). On 2026-12-14 (evening, H200) neither
 # the gait clock nor tracking x5 lifted the A1-flat PopSAN (0.24 / 0.30 at 400-500; the MLP 0.93): what the
-# humanoid's PopSAN (0.74) has besides is a narrower first layer (256, 256, 256), and the analysis of 2026-12-14
-# (docs/benchmarks.md) blames the steps on one minibatch jittering the others' means, so one minibatch per
-# epoch. Beside them the rough runs go on from the checkpoints of that evening (.devwheels/ckpt: Cassie from
-# 716, the last one before the resume that ran it with the wrong gains; ANYmal-C from 177; the A1-rough MLP
-# from 299). RUNS_OVERRIDE (same format) replaces the list for one call.
+# humanoid's PopSAN (0.74) has besides is a narrower first layer (256, 256, 256; on the CPU its mean jumps a
+# third as far under weight noise as the (512, 256, 128) one's), and a PopSAN distilled from the A1-flat MLP of
+# 2026-12-14 (teacher=, DAgger; the teacher carried by a call of its own into /root/teacher: on the CPU, 64 envs
+# x 150 iterations gave a spiking student that walks). Beside them the rough runs go on from the checkpoints of
+# that evening (.devwheels/ckpt: Cassie from 716, the last one before the resume that ran it with the wrong
+# gains; ANYmal-C from 177; the A1-rough MLP from 299). RUNS_OVERRIDE (same format) replaces the list for one
+# call; a fine-tune of the distilled student: `a1_flat_popsan_ft|a1_flat|actor=popsan init=<its run dir>`.
 RUNS="cassie_popsan|cassie|actor=popsan max_iterations=1500
 anymal_c_popsan|anymal_c|actor=popsan max_iterations=1500
 a1_rough_mlp|a1|actor=mlp max_iterations=1500
 a1_flat_popsan_h256|a1_flat|actor=popsan max_iterations=500 policy.actor_hidden_dims=[256,256,256]
-a1_flat_popsan_mb1|a1_flat|actor=popsan max_iterations=500 ppo.num_mini_batches=1"
+a1_flat_popsan_distill|a1_flat|actor=popsan max_iterations=200 teacher=/root/teacher/a1_flat_mlp_500.pt"
 RUNS=${RUNS_OVERRIDE:-$RUNS}
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ] || [ "$PHASE" = snn ]; then

@@ -1,0 +1,90 @@
+"""Teacher-student distillation: `tools/train.py actor=popsan teacher=<run or checkpoint>`.
+
+Why: a PopSAN trained from scratch with PPO learns the A1's gait far more slowly than an MLP (its mean moves
+in jumps under PPO's small steps; docs/benchmarks.md), while a PopSAN regressed onto a trained MLP's actions
+tracks as well as the MLP. This group's follow-up (ES-Parkour) trains its spiking actor that way: an ANN
+teacher, then the spiking student on its own states. Here that is rsl-rl's `Distillation` (DAgger: the
+student acts, the teacher labels every visited state, the student's mean regresses onto the teacher's).
+
+A distillation checkpoint is an ordinary training checkpoint: `actor_state_dict` is the student,
+`critic_state_dict` the teacher's critic (so `init=` can fine-tune the student with PPO), beside rsl-rl's own
+`student_state_dict` / `teacher_state_dict` and the teacher's configs, so `resume=`, play.py, energy.py and
+the exports work without the teacher's file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from rsl_rl.algorithms import Distillation
+
+from . import checkpoint
+from .cli import ConfigError, resume_configs
+
+
+def load_teacher(source: str, task_cfg, num_actions: int) -> dict:
+    """The teacher's checkpoint payload (a run dir's newest or a file), checked against the student's task:
+    the same observations (layout, scales, noise) and action count, or a ConfigError that names the field."""
+    try:
+        path, payload = checkpoint.load_resume(source)
+    except checkpoint.CheckpointError as exc:
+        raise ConfigError(f"teacher: {exc}") from None
+    # through the config loader: fields added since the teacher was saved take their defaults
+    teacher_obs = dataclasses.asdict(resume_configs(payload["config"], [])[1].observations)
+    ours = dataclasses.asdict(task_cfg.observations)
+    differ = sorted(k for k in ours if teacher_obs[k] != ours[k])
+    if differ:
+        raise ConfigError(f"teacher {path!r} was trained with other observations ({', '.join(differ)} differ): "
+                          "distill onto the teacher's task with its observation settings")
+    if int(payload["infos"]["num_actions"]) != num_actions:
+        raise ConfigError(f"teacher {path!r} has {payload['infos']['num_actions']} actions, the task {num_actions}")
+    return {"path": path, "config": payload["config"], "actor_state_dict": payload["actor_state_dict"],
+            "critic_state_dict": payload["critic_state_dict"]}
+
+
+def teacher_from_checkpoint(payload: dict) -> dict:
+    """What a distillation checkpoint keeps of its teacher (for `resume=`, which needs no teacher file)."""
+    return {"path": payload["teacher"]["path"], "config": payload["teacher"]["config"],
+            "actor_state_dict": payload["teacher_state_dict"], "critic_state_dict": payload["critic_state_dict"]}
+
+
+def distillation_config(student_cfg: dict, teacher: dict, train) -> dict:
+    """rsl-rl's runner dict for `Distillation`: the student's actor config, the teacher's, our DistillCfg."""
+    from .trainer import rsl_rl_config  # noqa: PLC0415 - the trainer imports this module
+
+    teacher_train, _ = resume_configs(teacher["config"], [])
+    d = train.distill
+    return {
+        "num_steps_per_env": student_cfg["num_steps_per_env"],
+        "obs_groups": {"student": ["policy"], "teacher": ["policy"]},
+        "algorithm": {"class_name": "Distillation", "num_learning_epochs": d.num_learning_epochs,
+                      "gradient_length": d.gradient_length, "learning_rate": d.learning_rate,
+                      "max_grad_norm": d.max_grad_norm, "loss_type": d.loss_type},
+        "student": student_cfg["actor"],
+        "teacher": rsl_rl_config(teacher_train)["actor"],
+        "multi_gpu": student_cfg["multi_gpu"],
+    }
+
+
+def build(obs, env, student_cfg: dict, teacher: dict, train, device) -> Distillation:
+    """The Distillation algorithm with the teacher's weights loaded."""
+    cfg = distillation_config(student_cfg, teacher, train)
+    alg: Distillation = Distillation.construct_algorithm(obs, env, cfg, device)
+    alg.load({"teacher_state_dict": teacher["actor_state_dict"]}, {"teacher": True}, strict=True)
+    return alg
+
+
+def save_payload(alg: Distillation, teacher: dict) -> dict:
+    """rsl-rl's distillation state plus the keys every tool reads (`actor_state_dict`: the student)."""
+    payload = alg.save()
+    payload["actor_state_dict"] = payload["student_state_dict"]
+    payload["critic_state_dict"] = teacher["critic_state_dict"]
+    payload["teacher"] = {"path": teacher["path"], "config": teacher["config"]}
+    return payload
+
+
+def load_payload(alg: Distillation, payload: dict) -> None:
+    """Student, teacher and optimizer back from a distillation checkpoint."""
+    if "student_state_dict" not in payload:
+        raise ConfigError("resume: the checkpoint is not a distillation run's (no student_state_dict)")
+    alg.load(payload, {"student": True, "teacher": True, "optimizer": True}, strict=True)

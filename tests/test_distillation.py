@@ -1,0 +1,116 @@
+"""teacher= (DAgger distillation of a trained actor into a new one) and init= (PPO from trained weights), CPU."""
+
+from __future__ import annotations
+
+import glob
+import os
+import shutil
+
+import pytest
+import torch
+from tool_loader import load_tool
+
+SMALL = ["task=a1_flat", "num_envs=8", "device=cpu", "ppo.num_steps_per_env=4", "save_interval=1",
+         "policy.critic_hidden_dims=[32,16]"]
+STUDENT = [*SMALL, "actor=popsan", "policy.actor_hidden_dims=[32,16]", "timesteps=3"]
+
+
+def _run(root, name, argv) -> str:
+    assert load_tool("train").main([*argv, f"log_root={root}", f"run_name={name}"]) == 0
+    (found,) = glob.glob(os.path.join(root, "a1_flat", f"*{name}"))
+    return found
+
+
+def _load(path):
+    return torch.load(path, weights_only=False)
+
+
+@pytest.fixture(scope="module")
+def teacher_dir(tmp_path_factory):
+    return _run(tmp_path_factory.mktemp("teacher"), "teacher",
+                [*SMALL, "actor=mlp", "policy.actor_hidden_dims=[32,16]", "max_iterations=1"])
+
+
+@pytest.fixture(scope="module")
+def student_dir(tmp_path_factory, teacher_dir):
+    return _run(tmp_path_factory.mktemp("student"), "student",
+                [*STUDENT, f"teacher={teacher_dir}", "max_iterations=2"])
+
+
+def test_a_distillation_checkpoint_is_a_training_checkpoint_of_the_student(teacher_dir, student_dir):
+    teacher = _load(os.path.join(teacher_dir, "model_1.pt"))
+    payload = _load(os.path.join(student_dir, "model_2.pt"))
+    assert payload["iter"] == 2
+    assert payload["config"]["train"]["teacher"] == teacher_dir
+    assert payload["config"]["train"]["policy"]["init_noise_std"] == 0.2  # the distillation default
+    student = payload["actor_state_dict"]
+    assert "mlp.encoder_mean" in student  # the PopSAN student is what play.py and the exports load
+    assert all(torch.equal(student[k], payload["student_state_dict"][k]) for k in student)
+    for key, value in teacher["actor_state_dict"].items():  # the teacher is kept, unchanged
+        assert torch.equal(payload["teacher_state_dict"][key], value)
+    for key, value in teacher["critic_state_dict"].items():  # and its critic, for a PPO fine-tune with init=
+        assert torch.equal(payload["critic_state_dict"][key], value)
+
+
+def test_distillation_brings_the_students_actions_to_the_teachers(teacher_dir, tmp_path):
+    from tasks.cli import parse_train_args
+    from tasks.env import LocomotionEnv
+    from tasks.trainer import Trainer
+
+    train, task = parse_train_args([*SMALL, "actor=mlp", "policy.actor_hidden_dims=[64,32]", f"teacher={teacher_dir}",
+                                    "distill.learning_rate=3e-3", "max_iterations=6"])
+    env = LocomotionEnv(task, device="cpu")
+    trainer = Trainer(train, task, env, None)
+    obs = env.get_observations().clone()
+
+    def gap() -> float:
+        with torch.no_grad():
+            return float(((trainer.alg.student(obs) - trainer.alg.teacher(obs)) ** 2).mean())
+
+    before = gap()
+    trainer.learn()
+    assert gap() < 0.3 * before
+
+
+def test_a_distillation_resumes_without_the_teachers_file(teacher_dir, student_dir, tmp_path):
+    copy = str(tmp_path / "student")
+    shutil.copytree(student_dir, copy)
+    moved = str(tmp_path / "teacher_gone")
+    shutil.move(teacher_dir, moved)
+    try:
+        assert load_tool("train").main([f"resume={copy}", "max_iterations=3"]) == 0
+    finally:
+        shutil.move(moved, teacher_dir)
+    before, after = _load(os.path.join(copy, "model_2.pt")), _load(os.path.join(copy, "model_3.pt"))
+    assert after["iter"] == 3
+    assert any(not torch.equal(before["actor_state_dict"][k], after["actor_state_dict"][k])
+               for k in before["actor_state_dict"]), "the resumed iteration did not train the student"
+    assert all(torch.equal(before["teacher_state_dict"][k], after["teacher_state_dict"][k])
+               for k in before["teacher_state_dict"])
+
+
+def test_init_starts_ppo_from_the_distilled_actor_and_critic(student_dir):
+    from tasks.cli import parse_train_args
+    from tasks.env import LocomotionEnv
+    from tasks.trainer import Trainer
+
+    source = _load(os.path.join(student_dir, "model_2.pt"))
+    train, task = parse_train_args([*STUDENT, f"init={student_dir}", "max_iterations=1"])
+    trainer = Trainer(train, task, LocomotionEnv(task, device="cpu"), None)
+    assert trainer.iteration == 0 and trainer.teacher is None
+    for name, state in (("actor", trainer.alg.actor.state_dict()), ("critic", trainer.alg.critic.state_dict())):
+        for key, value in source[f"{name}_state_dict"].items():
+            assert torch.equal(state[key], value), f"{name} {key} not loaded"
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["teacher=/nonexistent/run"], "teacher: '/nonexistent/run' does not exist"),
+    (["init=/nonexistent/run"], "init: '/nonexistent/run' does not exist"),
+    (["observations.gait_clock=true", "teacher={teacher}"], "gait_clock differ"),
+    (["policy.actor_hidden_dims=[8]", "actor=mlp", "init={student}"], "another shape"),
+    (["teacher={teacher}", "init={student}"], "pass one"),
+])
+def test_teacher_and_init_errors(teacher_dir, student_dir, extra, message, capsys):
+    extra = [e.format(teacher=teacher_dir, student=student_dir) for e in extra]
+    assert load_tool("train").main([*STUDENT, *extra, "max_iterations=1", "log_root=/tmp/never_written"]) == 2
+    assert message in capsys.readouterr().err
