@@ -28,10 +28,13 @@ def build_trainer(source: str | None, argv: list[str], device: str, num_envs: in
         train, task = parse_train_args([*argv, f"device={device}"])
         payload, what = None, f"fresh {train.actor} actor, {' '.join(argv) or 'defaults'}"
     train.num_envs = task.env.num_envs = int(num_envs)
+    distilled = train.teacher is not None
+    train.teacher = None  # a distilled student is probed as PPO would train it (from its actor and critic)
     env = LocomotionEnv(task, device=train.device)
     trainer = Trainer(train, task, env, None)
     if payload is not None:
-        trainer.alg.load(payload, None, strict=True)
+        # a distillation's optimizer holds only the student: PPO's starts afresh, as with init=
+        trainer.alg.load(payload, {"actor": True, "critic": True, "optimizer": not distilled}, strict=True)
     return trainer, env, what
 
 
