@@ -87,6 +87,8 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
         source = getattr(train, key)
         if source is not None and not os.path.exists(source):
             raise ConfigError(f"{key}: {source!r} does not exist (a run directory or a model_<iteration>.pt file)")
+    if train.init_std is not None and (train.init is None or train.init_std <= 0):
+        raise ConfigError(f"init_std={train.init_std} needs init= and a positive value")
     if train.teacher is not None and train.init is not None:
         raise ConfigError("teacher= distils a fresh actor and init= starts PPO from trained weights: pass one")
     if train.save_interval < 1:

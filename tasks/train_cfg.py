@@ -111,6 +111,9 @@ class TrainCfg:
     # a checkpoint whose actor and critic weights a new run starts from (a fresh optimizer, iteration 0): e.g. a
     # distilled PopSAN fine-tuned with PPO
     init: str | None = None
+    # with init=: the action std to start from instead of the checkpoint's (a distilled student's fixed 0.2 is
+    # small against how far a PPO update moves a spiking actor's mean: docs/benchmarks.md, 2026-12-14 night)
+    init_std: float | None = None
     distill: DistillCfg = field(default_factory=DistillCfg)
     ppo: PPOCfg = field(default_factory=PPOCfg)
     policy: PolicyCfg = field(default_factory=PolicyCfg)

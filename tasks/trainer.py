@@ -219,6 +219,13 @@ class Trainer:
             first = str(exc).splitlines()[0]
             raise ConfigError(f"init: {path!r} holds networks of another shape than this run's ({first}); "
                               "pass the actor and policy.* settings it was trained with") from None
+        if self.train.init_std is not None:
+            distribution = self.alg.actor.distribution
+            with torch.no_grad():
+                if getattr(distribution, "std_type", "scalar") == "log":
+                    distribution.log_std_param.fill_(math.log(self.train.init_std))
+                else:
+                    distribution.std_param.fill_(self.train.init_std)
 
     def request_stop(self, *_) -> None:
         """Finish the current iteration, write a checkpoint and return from `learn` (a signal handler)."""

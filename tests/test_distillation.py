@@ -103,7 +103,21 @@ def test_init_starts_ppo_from_the_distilled_actor_and_critic(student_dir):
             assert torch.equal(state[key], value), f"{name} {key} not loaded"
 
 
+def test_init_std_resets_the_loaded_action_std(student_dir):
+    from tasks.cli import parse_train_args
+    from tasks.env import LocomotionEnv
+    from tasks.trainer import Trainer
+
+    train, task = parse_train_args([*STUDENT, f"init={student_dir}", "init_std=0.7", "max_iterations=1"])
+    trainer = Trainer(train, task, LocomotionEnv(task, device="cpu"), None)
+    std = trainer.alg.actor.distribution.std_param
+    assert torch.allclose(std, torch.full_like(std, 0.7))
+    source = _load(os.path.join(student_dir, "model_2.pt"))["actor_state_dict"]
+    assert torch.equal(trainer.alg.actor.state_dict()["mlp.encoder_mean"], source["mlp.encoder_mean"])
+
+
 @pytest.mark.parametrize("extra, message", [
+    (["init_std=0.5"], "init_std=0.5 needs init="),
     (["teacher=/nonexistent/run"], "teacher: '/nonexistent/run' does not exist"),
     (["init=/nonexistent/run"], "init: '/nonexistent/run' does not exist"),
     (["observations.gait_clock=true", "teacher={teacher}"], "gait_clock differ"),
