@@ -22,20 +22,34 @@ from . import checkpoint
 from .cli import ConfigError, resume_configs
 
 
+# what must be the same for the teacher's actions to be right labels for the student: the robot, what the actor
+# sees (layout, scales, noise) and what an action means (scale, gains, policy rate)
+MUST_MATCH = ("asset", "observations", "noise", "control")
+
+
+def _differences(teacher_task, task_cfg) -> list[str]:
+    differ = []
+    for section in MUST_MATCH:
+        theirs, ours = (dataclasses.asdict(getattr(c, section)) for c in (teacher_task, task_cfg))
+        differ += [f"{section}.{k}" for k in ours if theirs.get(k) != ours[k]]
+    for key in ("dt", "decimation"):
+        if getattr(teacher_task.sim, key) != getattr(task_cfg.sim, key):
+            differ.append(f"sim.{key}")
+    return differ
+
+
 def load_teacher(source: str, task_cfg, num_actions: int) -> dict:
-    """The teacher's checkpoint payload (a run dir's newest or a file), checked against the student's task:
-    the same observations (layout, scales, noise) and action count, or a ConfigError that names the field."""
+    """The teacher's checkpoint payload (a run dir's newest or a file), checked against the student's task
+    (`MUST_MATCH`, the policy rate, the action count), or a ConfigError that names the fields that differ."""
     try:
         path, payload = checkpoint.load_resume(source)
     except checkpoint.CheckpointError as exc:
         raise ConfigError(f"teacher: {exc}") from None
     # through the config loader: fields added since the teacher was saved take their defaults
-    teacher_obs = dataclasses.asdict(resume_configs(payload["config"], [])[1].observations)
-    ours = dataclasses.asdict(task_cfg.observations)
-    differ = sorted(k for k in ours if teacher_obs[k] != ours[k])
+    differ = _differences(resume_configs(payload["config"], [])[1], task_cfg)
     if differ:
-        raise ConfigError(f"teacher {path!r} was trained with other observations ({', '.join(differ)} differ): "
-                          "distill onto the teacher's task with its observation settings")
+        raise ConfigError(f"teacher {path!r} was trained on another set-up ({', '.join(differ)} differ): "
+                          "distill onto the teacher's task with its observation, control and timing settings")
     if int(payload["infos"]["num_actions"]) != num_actions:
         raise ConfigError(f"teacher {path!r} has {payload['infos']['num_actions']} actions, the task {num_actions}")
     return {"path": path, "config": payload["config"], "actor_state_dict": payload["actor_state_dict"],

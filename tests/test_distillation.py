@@ -120,7 +120,9 @@ def test_init_std_resets_the_loaded_action_std(student_dir):
     (["init_std=0.5"], "init_std=0.5 needs init="),
     (["teacher=/nonexistent/run"], "teacher: '/nonexistent/run' does not exist"),
     (["init=/nonexistent/run"], "init: '/nonexistent/run' does not exist"),
-    (["observations.gait_clock=true", "teacher={teacher}"], "gait_clock differ"),
+    (["observations.gait_clock=true", "teacher={teacher}"], "observations.gait_clock differ"),
+    (["control.action_scale=0.5", "policy_hz=100", "teacher={teacher}"],
+     "control.action_scale, sim.decimation differ"),
     (["policy.actor_hidden_dims=[8]", "actor=mlp", "init={student}"], "another shape"),
     (["teacher={teacher}", "init={student}"], "pass one"),
 ])
