@@ -21,6 +21,7 @@ import torch
 from rsl_rl.algorithms import PPO
 
 from . import checkpoint, distillation
+from .cli import ConfigError
 from .policy_shift import rollout_shift
 from .train_cfg import TrainCfg, stage_timesteps
 
@@ -207,8 +208,6 @@ class Trainer:
     def _init_weights(self, source: str) -> None:
         """The actor's and critic's weights (with their normalisers and std) from a checkpoint; the optimizer,
         the iteration and the curriculum start afresh."""
-        from .cli import ConfigError  # noqa: PLC0415
-
         try:
             path, payload = checkpoint.load_resume(source)
             self.alg.actor.load_state_dict(payload["actor_state_dict"], strict=True)
