@@ -46,19 +46,21 @@ def load_teacher(source: str, task_cfg, num_actions: int) -> dict:
     except checkpoint.CheckpointError as exc:
         raise ConfigError(f"teacher: {exc}") from None
     # through the config loader: fields added since the teacher was saved take their defaults
-    differ = _differences(resume_configs(payload["config"], [])[1], task_cfg)
+    teacher_train, teacher_task = resume_configs(payload["config"], [])
+    differ = _differences(teacher_task, task_cfg)
     if differ:
         raise ConfigError(f"teacher {path!r} was trained on another set-up ({', '.join(differ)} differ): "
                           "distill onto the teacher's task with its observation, control and timing settings")
     if int(payload["infos"]["num_actions"]) != num_actions:
         raise ConfigError(f"teacher {path!r} has {payload['infos']['num_actions']} actions, the task {num_actions}")
-    return {"path": path, "config": payload["config"], "actor_state_dict": payload["actor_state_dict"],
-            "critic_state_dict": payload["critic_state_dict"]}
+    return {"path": path, "config": payload["config"], "train": teacher_train,
+            "actor_state_dict": payload["actor_state_dict"], "critic_state_dict": payload["critic_state_dict"]}
 
 
 def teacher_from_checkpoint(payload: dict) -> dict:
     """What a distillation checkpoint keeps of its teacher (for `resume=`, which needs no teacher file)."""
-    return {"path": payload["teacher"]["path"], "config": payload["teacher"]["config"],
+    config = payload["teacher"]["config"]
+    return {"path": payload["teacher"]["path"], "config": config, "train": resume_configs(config, [])[0],
             "actor_state_dict": payload["teacher_state_dict"], "critic_state_dict": payload["critic_state_dict"]}
 
 
@@ -66,7 +68,6 @@ def distillation_config(student_cfg: dict, teacher: dict, train) -> dict:
     """rsl-rl's runner dict for `Distillation`: the student's actor config, the teacher's, our DistillCfg."""
     from .trainer import rsl_rl_config  # noqa: PLC0415 - the trainer imports this module
 
-    teacher_train, _ = resume_configs(teacher["config"], [])
     d = train.distill
     return {
         "num_steps_per_env": student_cfg["num_steps_per_env"],
@@ -75,7 +76,7 @@ def distillation_config(student_cfg: dict, teacher: dict, train) -> dict:
                       "gradient_length": d.gradient_length, "learning_rate": d.learning_rate,
                       "max_grad_norm": d.max_grad_norm, "loss_type": d.loss_type},
         "student": student_cfg["actor"],
-        "teacher": rsl_rl_config(teacher_train)["actor"],
+        "teacher": rsl_rl_config(teacher["train"])["actor"],
         "multi_gpu": student_cfg["multi_gpu"],
     }
 
