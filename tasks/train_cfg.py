@@ -45,6 +45,10 @@ class PPOCfg:
     gamma: float = 0.99
     lam: float = 0.95
     max_grad_norm: float = 1.0
+    # > 0: the policy loss gains kl_coef x mean KL(rollout policy || current) per minibatch, beside the clip
+    # (warp_snn.ppo_loop.SurrogatePPO): a pull back toward the rollout's policy on the samples the clip no longer
+    # holds, which a spiking actor's jumping mean leaves most of (docs/benchmarks.md). 0 is rsl-rl's PPO exactly.
+    kl_coef: float = 0.0
 
 
 @dataclass

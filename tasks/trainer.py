@@ -28,6 +28,7 @@ from .train_cfg import TrainCfg, stage_timesteps
 POPSAN_ACTOR = "warp_snn.rsl_rl_actor:PopSANActorModel"
 MULTISTAGE_ACTOR = "warp_snn.rsl_rl_multistage:MultiStagePopSANActorModel"
 AUX_PPO = "warp_snn.aux_ppo:AuxiliaryPPO"
+KL_PENALTY_PPO = "warp_snn.ppo_loop:SurrogatePPO"
 
 
 def rsl_rl_config(train: TrainCfg) -> dict:
@@ -53,6 +54,11 @@ def rsl_rl_config(train: TrainCfg) -> dict:
                  "obs_normalization": p.obs_normalization, "distribution_cfg": distribution}
     ppo = dataclasses.asdict(train.ppo)
     steps = ppo.pop("num_steps_per_env")
+    if algorithm["class_name"] == "PPO":  # rsl-rl's own PPO unless the KL penalty is asked for
+        if ppo["kl_coef"] != 0.0:
+            algorithm = {"class_name": KL_PENALTY_PPO}
+        else:
+            del ppo["kl_coef"]
     return {
         "num_steps_per_env": steps,
         "save_interval": train.save_interval,

@@ -7,6 +7,8 @@
 #                                                          the call's start: no idle gap for the pool to reclaim)
 #        bash tools/gpu_site/session.sh extra             (train benchmark with policy.backward_tf32 and at 16384
 #                                                          envs, env of the other robots)
+#        bash tools/gpu_site/session.sh bwtrain <seconds> (the train benchmark with policy.backward_tf32, then the
+#                                                          trainings until <seconds> after the call's start)
 #        bash tools/gpu_site/session.sh quick             (the bench's essentials in ~5 min)
 #        bash tools/gpu_site/session.sh snn               (graph tests + SNN benchmark, ~2 min)
 # A training goes on from, in this order: its run folder under /root/runs (an earlier call on this machine),
@@ -25,19 +27,19 @@ quiet() { grep --line-buffered -v '^Module \|^Warp \|^   CUDA \|^   Devices:\|^ 
 R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so it is copied flat below
 
 # name | task | extra arguments (max_iterations is each acceptance point). On 2026-12-14 (evening, H200) neither
-# the gait clock nor tracking x5 lifted the A1-flat PopSAN (0.24 / 0.30 at 400-500; the MLP 0.93): what the
-# humanoid's PopSAN (0.74) has besides is a narrower first layer (256, 256, 256; on the CPU its mean jumps a
-# third as far under weight noise as the (512, 256, 128) one's), and a PopSAN distilled from the A1-flat MLP of
-# 2026-12-14 (teacher=, DAgger; the teacher carried by a call of its own into /root/teacher: on the CPU, 64 envs
-# x 150 iterations gave a spiking student that walks). Beside them the rough runs go on from the checkpoints of
-# that evening (.devwheels/ckpt: Cassie from 716, the last one before the resume that ran it with the wrong
-# gains; ANYmal-C from 177; the A1-rough MLP from 299). RUNS_OVERRIDE (same format) replaces the list for one
-# call; a fine-tune of the distilled student: `a1_flat_popsan_ft|a1_flat|actor=popsan init=<its run dir>`.
-RUNS="cassie_popsan|cassie|actor=popsan max_iterations=1500
-anymal_c_popsan|anymal_c|actor=popsan max_iterations=1500
-a1_rough_mlp|a1|actor=mlp max_iterations=1500
+# the gait clock nor tracking x5 lifted the A1-flat PopSAN (0.24 / 0.30 at 400-500; the MLP 0.93). The
+# checkpoints of the earlier leases were lost with the development machine (2026-12-14 late), so every run
+# starts afresh: the MLP beside the PopSAN variants (the acceptance's "trained the same way", and the teacher
+# for later distillations), the PopSAN with the humanoid's narrower first layer (256, 256, 256; on the CPU its
+# mean jumps a third as far under weight noise as the (512, 256, 128) one's), the PopSAN with PPO's KL penalty
+# (ppo.kl_coef 1 and 10: a pull back on the samples the clip no longer holds; on the CPU, 64 envs x 60
+# iterations, they halve / divide by ten the realised update KL at the same tracking), and Cassie (the rough run
+# that climbed: 0.75 at 716 on 2026-12-14). RUNS_OVERRIDE (same format) replaces the list for one call.
+RUNS="a1_flat_mlp|a1_flat|actor=mlp max_iterations=500
 a1_flat_popsan_h256|a1_flat|actor=popsan max_iterations=500 policy.actor_hidden_dims=[256,256,256]
-a1_flat_popsan_distill|a1_flat|actor=popsan max_iterations=200 teacher=/root/teacher/a1_flat_mlp_500.pt"
+a1_flat_popsan_kl1|a1_flat|actor=popsan max_iterations=500 ppo.kl_coef=1.0
+a1_flat_popsan_kl10|a1_flat|actor=popsan max_iterations=500 ppo.kl_coef=10.0
+cassie_popsan|cassie|actor=popsan max_iterations=1500"
 RUNS=${RUNS_OVERRIDE:-$RUNS}
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ] || [ "$PHASE" = snn ]; then
@@ -75,12 +77,15 @@ if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ] || [ "$PHA
   fi
 fi
 
-if [ "$PHASE" = extra ]; then
+if [ "$PHASE" = extra ] || [ "$PHASE" = bwtrain ]; then
   # the PopSAN's backward in single TF32 products (policy.backward_tf32) against the exact split, same call
   G=""; [ -f /root/graph_ok ] && G="policy.graph_training=true"
   timeout 200 python tools/profile.py train task=a1 num_envs=4096 iterations=3 policy.backward_tf32=true $G 2>&1 \
     | quiet > $OUT/train_a1_bwtf32.txt
   grep "^# \|per iteration" $OUT/train_a1_bwtf32.txt | tail -8
+fi
+
+if [ "$PHASE" = extra ]; then
   timeout 200 python tools/profile.py train task=a1 num_envs=16384 iterations=3 2>&1 | quiet > $OUT/train_a1_16384.txt
   grep -v "^ " $OUT/train_a1_16384.txt | tail -12
   for t in anymal_c cassie humanoid; do
@@ -89,8 +94,8 @@ if [ "$PHASE" = extra ]; then
   done
 fi
 
-if [ "$PHASE" = train ] || [ "$PHASE" = all ]; then
-  [ "$PHASE" = all ] && TRAIN_S=$((TRAIN_S - SECONDS))
+if [ "$PHASE" = train ] || [ "$PHASE" = all ] || [ "$PHASE" = bwtrain ]; then
+  [ "$PHASE" != train ] && TRAIN_S=$((TRAIN_S - SECONDS))
   [ $TRAIN_S -gt 60 ] || { echo "no time left for training ($TRAIN_S s)"; exit 0; }
   # checkpoints carried back in: each becomes a run folder to resume (/root/ckpt_in: copied there by a call of
   # their own, where carrying them with p5 and the kernel cache would pass the 64 MiB a call may carry)
