@@ -80,9 +80,11 @@ fi
 if [ "$PHASE" = extra ] || [ "$PHASE" = bwtrain ]; then
   # the PopSAN's backward in single TF32 products (policy.backward_tf32) against the exact split, same call
   G=""; [ -f /root/graph_ok ] && G="policy.graph_training=true"
-  timeout 200 python tools/profile.py train task=a1 num_envs=4096 iterations=3 policy.backward_tf32=true $G 2>&1 \
-    | quiet > $OUT/train_a1_bwtf32.txt
-  grep "^# \|per iteration" $OUT/train_a1_bwtf32.txt | tail -8
+  # (trace: torch.profiler's per-op table of one PPO update of each actor: where the PopSAN's learning time goes)
+  timeout 200 python tools/profile.py train task=a1 num_envs=4096 iterations=3 policy.backward_tf32=true $G \
+    trace=true kernels=false 2>&1 | quiet > $OUT/train_a1_bwtf32.txt
+  grep "^# [^t]\|per iteration" $OUT/train_a1_bwtf32.txt | tail -8
+  grep -A14 "^# trace" $OUT/train_a1_bwtf32.txt
 fi
 
 if [ "$PHASE" = extra ]; then
