@@ -121,7 +121,7 @@ def main(argv: list[str]) -> int:
         per_it = (collect + learn) / iterations
         fps = steps * env.num_envs / per_it
         results[actor] = per_it
-        how = "".join(f", {flag}" for flag in ("graph_training", "backward_tf32")
+        how = "".join(f", {flag}" for flag in ("graph_training", "backward_tf32", "weight_tf32")
                       if actor == "popsan" and getattr(train.policy, flag))
         print(f"# {train.task}, {env.num_envs} envs, actor {actor}, T={train.timesteps}{how}, on {name}: "
               f"{iterations} iterations of {steps} steps")

@@ -83,6 +83,10 @@ class PolicyCfg:
     # the (single-stage) PopSAN's backward products as single TF32 products on CUDA instead of the exact TF32
     # split (~1e-3 relative error on the gradients; the forward, which PPO's ratio compares, stays exact)
     backward_tf32: bool = False
+    # the (single-stage) PopSAN's synapses compute with their weights rounded to TF32 on every device (the
+    # optimizer steps the fp32 ones, straight-through): on CUDA one exact tensor-core product per layer in the
+    # forward instead of the split's two, and two instead of three in the input gradient
+    weight_tf32: bool = False
     # rsl-rl's running mean/variance normalisation of the actor's and the critic's observations (PopSAN's
     # original set-up; legged_gym and the paper's legged code feed the scaled observations as they are)
     obs_normalization: bool = False

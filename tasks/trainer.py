@@ -41,10 +41,11 @@ def rsl_rl_config(train: TrainCfg) -> dict:
                  "timesteps": train.timesteps, "mean_range": list(p.mean_range), "std_init": p.encoder_std,
                  "encoding": p.encoding, "decoder_tanh": p.decoder_tanh, "backend": p.backend,
                  "graph_inference": p.graph_inference, "graph_training": p.graph_training,
-                 "backward_tf32": p.backward_tf32,
+                 "backward_tf32": p.backward_tf32, "weight_tf32": p.weight_tf32,
                  "obs_normalization": p.obs_normalization, "distribution_cfg": distribution}
         if train.stages > 1:
-            del actor["timesteps"], actor["graph_inference"], actor["graph_training"], actor["backward_tf32"]
+            for key in ("timesteps", "graph_inference", "graph_training", "backward_tf32", "weight_tf32"):
+                del actor[key]
             actor.update(class_name=MULTISTAGE_ACTOR, aux_heads=train.aux_heads,
                          stage_timesteps=list(stage_timesteps(train.stages, train.final_timesteps)))
             if train.aux_heads:

@@ -22,6 +22,9 @@ class PopSANInference(nn.Module):
         self.encoder_mean = nn.Parameter(model.encoder_mean.detach().clone(), requires_grad=False)
         self.encoder_std = nn.Parameter(model.encoder_std.detach().clone(), requires_grad=False)
         self.synapses = copy.deepcopy(model.synapses).requires_grad_(False)
+        with torch.no_grad():  # the weights the module computes with (rounded to TF32 with weight_tf32)
+            for synapse, weight in zip(self.synapses, model.synapse_weights()):
+                synapse.weight.copy_(weight)
         self.decoder_weight = nn.Parameter(model.decoder_weight.detach().clone(), requires_grad=False)
         self.decoder_bias = nn.Parameter(model.decoder_bias.detach().clone(), requires_grad=False)
         self.timesteps = int(model.timesteps)

@@ -22,7 +22,7 @@ import torch
 from . import encoder_kernels as ek
 from . import network_kernels as nk
 from .params import LIFParams
-from .synapse import _TF32Scope, input_grad, spike_linear_grads
+from .synapse import _plain_scope, _TF32Scope, input_grad, spike_linear_grads
 from .warp_interop import launch
 
 
@@ -38,6 +38,9 @@ class NetworkSpec:
     split: bool  # TF32-split products in the forward (CUDA only; the split weights are cached)
     split_backward: bool  # and in the backward, where the split of dL/dc costs launches of its own
     backward_tf32: bool = False  # the backward's products as single TF32 ones instead (CUDA; ~1e-3 relative)
+    # the synapses compute with their weights rounded to TF32 (`stacked[l]` = W_hi): one exact TF32 product
+    # per layer in the forward on CUDA instead of the split's two, and the same function on the CPU
+    weight_tf32: bool = False
 
 
 def _empty(shape, like: torch.Tensor) -> torch.Tensor:
@@ -57,7 +60,7 @@ class NetworkState(NamedTuple):
     layers: tuple  # encoder spikes, then every layer's, each (T x B, N)
     voltages: tuple  # every layer's membrane voltages (T x B, N) when stored, else a (1, 1) placeholder
     params: tuple  # W_1, b_1, ..., W_L, b_L
-    stacked: tuple  # [W_hi; W_lo] per layer when split, else empty
+    stacked: tuple  # [W_hi; W_lo] per layer when split, W_hi with weight_tf32, else empty
 
     def obs_to_action(self) -> tuple:
         """The seven single tensors, obs ... action (the rest are per-layer tuples)."""
@@ -86,7 +89,11 @@ def network_forward(obs, mean, std, decoder_weight, decoder_bias, spec: NetworkS
     for index in range(n_layers):
         weight, bias = layer_params[2 * index], layer_params[2 * index + 1]
         width = weight.shape[0]
-        if spec.split:
+        halves = 2 if spec.split and not spec.weight_tf32 else 1
+        if spec.weight_tf32:  # spikes x TF32 numbers: exact on TF32 tensor cores
+            with _plain_scope(obs.is_cuda):
+                currents = layers[-1] @ stacked[index].t()
+        elif spec.split:
             with _TF32Scope():
                 currents = layers[-1] @ stacked[index].t()
         else:
@@ -97,7 +104,7 @@ def network_forward(obs, mean, std, decoder_weight, decoder_bias, spec: NetworkS
         if last:
             rates = _empty((batch, width), obs)
         launch(nk.lif_layer_forward, (batch, width),
-               [currents, bias, 2 if spec.split else 1, t_steps, p.current_decay,
+               [currents, bias, halves, t_steps, p.current_decay,
                 p.voltage_decay, p.threshold, int(store), int(last), out, voltage,
                 rates if last else none], obs.device)
         if last:
@@ -108,7 +115,7 @@ def network_forward(obs, mean, std, decoder_weight, decoder_bias, spec: NetworkS
         layers.append(out)
         voltages.append(voltage)
     return NetworkState(obs, mean, std, stimulation, decoder_weight, rates, action, tuple(layers), tuple(voltages),
-                        tuple(layer_params), tuple(stacked) if spec.split else ())
+                        tuple(layer_params), tuple(stacked) if spec.split or spec.weight_tf32 else ())
 
 
 def network_backward(state: NetworkState, grad_action: torch.Tensor, spec: NetworkSpec, needs) -> tuple:
@@ -138,11 +145,17 @@ def network_backward(state: NetworkState, grad_action: torch.Tensor, spec: Netwo
     grads_params: list[torch.Tensor | None] = [None] * (2 * n)
     splits = [None] * n
     tf32 = spec.backward_tf32 and obs.is_cuda
-    if spec.split and spec.split_backward and not tf32:
-        splits = [(s[: s.shape[0] // 2], s[s.shape[0] // 2:]) for s in stacked]
+    if spec.weight_tf32:  # the weights the forward computed with: W_hi, whose split has no low half
+        used = list(stacked)
+        if spec.split_backward and not tf32:
+            splits = [(w, None) for w in stacked]
+    else:
+        used = [params[2 * i] for i in range(n)]
+        if spec.split and spec.split_backward and not tf32:
+            splits = [(s[: s.shape[0] // 2], s[s.shape[0] // 2:]) for s in stacked]
     grad_weighted = none = _empty((1, 1), obs)
     for index in reversed(range(n)):
-        weight = params[2 * index]
+        weight = used[index]
         grad_w, grad_in = spike_linear_grads(grad_currents, layers[index], weight, splits[index], index > 0, tf32)
         grads_params[2 * index] = grad_w if needs[7 + 2 * index] else None
         grads_params[2 * index + 1] = grad_currents.sum(dim=0) if needs[8 + 2 * index] else None
@@ -165,7 +178,7 @@ def network_backward(state: NetworkState, grad_action: torch.Tensor, spec: Netwo
     if need_encoder:
         # dL/dA = sum_t w_t dL/ds_t = (sum_t w_t dL/dc_t) W_1: the encoder's scan is in the weights w_t,
         # so its kernel runs as one step with no carry on dL/dA
-        grad_stimulation = input_grad(grad_weighted, params[0], splits[0], tf32)
+        grad_stimulation = input_grad(grad_weighted, used[0], splits[0], tf32)
         grad_mean_terms = _empty((batch, obs_dim, pop), obs)
         grad_std_terms = torch.empty_like(grad_mean_terms)
         launch(ek.pop_encode_backward, (batch, obs_dim, pop),

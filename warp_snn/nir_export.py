@@ -58,10 +58,10 @@ def to_nir(model: PopSAN, path: str | pathlib.Path | None = None):
     tau_mem = _tau(model.lif.voltage_decay, "voltage_decay")
     nodes: dict = {"input": nir.Input(input_type=np.array([model.obs_dim * model.pop_dim]))}
     names = ["input"]
-    for index, synapse in enumerate(model.synapses):
+    for index, (synapse, weight) in enumerate(zip(model.synapses, model.synapse_weights())):
         n = synapse.weight.shape[0]
         layer = model.layer_names[index + 1]
-        nodes[f"fc_{layer}"] = nir.Affine(weight=_np(synapse.weight), bias=_np(synapse.bias))
+        nodes[f"fc_{layer}"] = nir.Affine(weight=_np(weight), bias=_np(synapse.bias))
         full = np.ones(n, dtype=np.float32)
         nodes[f"lif_{layer}"] = nir.CubaLIF(
             tau_syn=full * tau_syn, tau_mem=full * tau_mem, r=full * tau_mem, v_leak=full * 0.0,

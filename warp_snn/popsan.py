@@ -7,17 +7,24 @@ Both use the same parameters and `state_dict`, and compute the same function.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
 import torch
+import torch.nn.functional as F
 
 from .params import EncoderParams, LIFParams
 from .population import BACKENDS, ENCODINGS, PopulationActorBase  # noqa: F401 - re-exported
 from .graph_training import TrainingGraphs
 from .network import NetworkSpec, popsan_network
 from .reference import pop_encode_reference, spiking_mlp_reference
-from .synapse import StackedSplit, use_tf32_split
+from .synapse import StackedSplit, split_tf32, tf32_weight, use_tf32_split
+
+
+def _linear_tf32(synapse: torch.nn.Linear, x: torch.Tensor) -> torch.Tensor:
+    """The synapse with its weight rounded to TF32 (straight-through): the reference of `weight_tf32`."""
+    return F.linear(x, tf32_weight(synapse.weight), synapse.bias)
 
 
 class PopSAN(PopulationActorBase):
@@ -31,6 +38,11 @@ class PopSAN(PopulationActorBase):
     CUDA graphs (warp backend, deterministic encoding): `graph_inference=True` replays inference forwards
     (no autograd) from a graph per batch size; `graph_training=True` replays the forward and backward of
     training calls (`warp_snn.graph_training`). Both read the parameters in place.
+
+    `weight_tf32=True` makes the synapses compute with their weights rounded to TF32 (10 mantissa bits) on
+    every device and backend, so that on CUDA each layer's product is one exact TF32 tensor-core product instead
+    of the fp32-accurate split's two; the optimizer keeps and steps the fp32 weights (straight-through), and
+    exports carry the rounded ones.
     """
 
     def __init__(
@@ -52,6 +64,7 @@ class PopSAN(PopulationActorBase):
         graph_inference: bool = False,
         graph_training: bool = False,
         backward_tf32: bool = False,
+        weight_tf32: bool = False,
         seed: int = 0,
         device: torch.device | str | None = None,
     ):
@@ -59,6 +72,9 @@ class PopSAN(PopulationActorBase):
         self.graph_inference = graph_inference
         self.graph_training = graph_training
         self.backward_tf32 = backward_tf32  # the warp backend's backward products in TF32 on CUDA (warp_snn.synapse)
+        # the synapses compute with their weights rounded to TF32 on every device and backend (the optimizer keeps
+        # the fp32 ones; straight-through gradients): one tensor-core product per layer instead of the split's two
+        self.weight_tf32 = bool(weight_tf32)
         self._graphs: dict = {}
         self._training_graphs = TrainingGraphs()
         self._splits: list[StackedSplit] = []
@@ -83,6 +99,11 @@ class PopSAN(PopulationActorBase):
             raise ValueError(f"PopSAN: timesteps must be an int >= 1, got {value!r}")
         self._timesteps = value
 
+    def synapse_weights(self) -> list[torch.Tensor]:
+        """The weights the synapses compute with, detached (rounded to TF32 with `weight_tf32`): what exports
+        must carry to reproduce the module."""
+        return [(split_tf32(s.weight.detach())[0] if self.weight_tf32 else s.weight.detach()) for s in self.synapses]
+
     # ----------------------------------------------------------------------------------------
     def _forward_warp(self, obs: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
         """Action and layer spikes from the whole-network Function (`warp_snn.network`)."""
@@ -94,12 +115,14 @@ class PopSAN(PopulationActorBase):
         # the GPU, not the launch rate, bounds the time (PPO minibatches: yes; a 4096-row call: no)
         split_backward = use_tf32_split(rows, obs.device, self.tf32_split)
         spec = NetworkSpec(self.timesteps, self.encoder_params.threshold, seed, self.lif, self.decoder_tanh, split,
-                           split_backward, self.backward_tf32)
-        if len(self._splits) != len(self.synapses):
-            self._splits = [StackedSplit() for _ in self.synapses]
+                           split_backward, self.backward_tf32, self.weight_tf32)
+        if len(self._splits) != len(self.synapses) or any(c.hi_only != self.weight_tf32 for c in self._splits):
+            self._splits = [StackedSplit(hi_only=self.weight_tf32) for _ in self.synapses]
 
         def stack_weights():
-            return [cache(s.weight) for cache, s in zip(self._splits, self.synapses)] if split else None
+            if not (split or self.weight_tf32):
+                return None
+            return [cache(s.weight) for cache, s in zip(self._splits, self.synapses)]
 
         params = [t for s in self.synapses for t in (s.weight, s.bias)]
         tensors = (obs, self.encoder_mean, self.encoder_std, self.decoder_weight, self.decoder_bias)
@@ -117,7 +140,10 @@ class PopSAN(PopulationActorBase):
         generator = self._torch_generator() if self.encoding == "bernoulli" else None
         spikes = pop_encode_reference(obs, self.encoder_mean, self.encoder_std, self.timesteps,
                                       self.encoder_params.threshold, generator)
-        per_layer = spiking_mlp_reference(spikes, self.synapses, self.lif)
+        synapses = self.synapses
+        if self.weight_tf32:
+            synapses = [functools.partial(_linear_tf32, s) for s in self.synapses]
+        per_layer = spiking_mlp_reference(spikes, synapses, self.lif)
         return [spikes, *per_layer]
 
     def _use_graph(self, obs: torch.Tensor) -> bool:

@@ -58,6 +58,7 @@ class PopSANActorModel(MLPModel):
         graph_inference: bool = False,
         graph_training: bool = False,
         backward_tf32: bool = False,
+        weight_tf32: bool = False,
         obs_normalization: bool = False,
         distribution_cfg: dict | None = None,
         activation: str | None = None,  # accepted for config symmetry with MLPModel; a PopSAN has none
@@ -67,7 +68,7 @@ class PopSANActorModel(MLPModel):
                           timesteps=timesteps, mean_range=tuple(mean_range), std_init=std_init,
                           encoding=encoding, decoder_tanh=decoder_tanh, backend=backend,
                           graph_inference=graph_inference, graph_training=graph_training,
-                          backward_tf32=backward_tf32, check_inputs=False)
+                          backward_tf32=backward_tf32, weight_tf32=weight_tf32, check_inputs=False)
 
     @property
     def popsan(self) -> PopSAN:

@@ -25,6 +25,24 @@ def split_tf32(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return hi, x - hi
 
 
+class _TF32Weight(torch.autograd.Function):
+    """W_hi forward, identity backward: a network that computes with its weights rounded to TF32 while the
+    optimizer keeps (and steps) the fp32 ones (the straight-through estimator of quantisation-aware training)."""
+
+    @staticmethod
+    def forward(ctx, weight):
+        return split_tf32(weight)[0]
+
+    @staticmethod
+    def backward(ctx, grad):
+        return grad
+
+
+def tf32_weight(weight: torch.Tensor) -> torch.Tensor:
+    """`weight` with the 13 low mantissa bits cleared (a TF32 number), gradients passed straight through."""
+    return _TF32Weight.apply(weight)
+
+
 class _TF32Scope:
     def __enter__(self):
         self.previous = torch.backends.cuda.matmul.allow_tf32
@@ -57,9 +75,13 @@ def spike_linear_grads(grad_out: torch.Tensor, spikes: torch.Tensor, weight: tor
 
 
 def _input_grad_split(g_hi, g_lo, w_hi, w_lo) -> torch.Tensor:
+    """(g_hi + g_lo)(w_hi + w_lo) in TF32 products, leaving out g_lo w_lo (below fp32 accuracy); `w_lo` None: a
+    weight that is a TF32 number already (`weight_tf32`), 2 products."""
     with _TF32Scope():
         grad = g_hi @ w_hi
-        return grad.addmm_(g_hi, w_lo).addmm_(g_lo, w_hi)
+        if w_lo is not None:
+            grad.addmm_(g_hi, w_lo)
+        return grad.addmm_(g_lo, w_hi)
 
 
 def input_grad(grad_out: torch.Tensor, weight: torch.Tensor, split: tuple[torch.Tensor, torch.Tensor] | None,
@@ -92,14 +114,16 @@ class _SpikeLinearTF32(torch.autograd.Function):
 
 
 class StackedSplit:
-    """[W_hi; W_lo] (2N, K) of a weight, recomputed only when the weight changes (its version).
+    """[W_hi; W_lo] (2N, K) of a weight, recomputed only when the weight changes (its version); with
+    `hi_only` just W_hi (N, K), the weight a `weight_tf32` network computes with.
 
     One product s [W_hi; W_lo]^T gives both halves' currents side by side (M, 2N); rollouts call the
     actor many times between optimizer steps, so the split is paid once per update. Inside CUDA-graph
     capture the split is recomputed every call: a replay must read the current weights.
     """
 
-    def __init__(self):
+    def __init__(self, hi_only: bool = False):
+        self.hi_only = hi_only
         self._key = None
         self._stacked: torch.Tensor | None = None
 
@@ -109,7 +133,8 @@ class StackedSplit:
         if capturing or self._stacked is None or key != self._key:
             # a normal tensor even when filled during an inference-mode rollout: training saves it for backward
             with torch.inference_mode(False):
-                stacked = torch.cat(split_tf32(weight.detach()))
+                halves = split_tf32(weight.detach())
+                stacked = halves[0] if self.hi_only else torch.cat(halves)
             if capturing:
                 return stacked
             self._key, self._stacked = key, stacked

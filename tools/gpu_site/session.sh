@@ -85,6 +85,13 @@ if [ "$PHASE" = extra ] || [ "$PHASE" = bwtrain ]; then
     trace=true kernels=false 2>&1 | quiet > $OUT/train_a1_bwtf32.txt
   grep "^# [^t]\|per iteration" $OUT/train_a1_bwtf32.txt | tail -8
   grep -A14 "^# trace" $OUT/train_a1_bwtf32.txt
+  # and with the synapses computing with TF32-rounded weights (policy.weight_tf32: one product per layer in the
+  # forward instead of the split's two), after its CUDA tests
+  timeout 120 python -m pytest -q -p no:cacheprovider tests/test_weight_tf32.py 2>&1 | tail -3 > $OUT/tests_weight_tf32.txt
+  cat $OUT/tests_weight_tf32.txt
+  timeout 150 python tools/profile.py train task=a1 num_envs=4096 iterations=3 actors=popsan policy.backward_tf32=true \
+    policy.weight_tf32=true $G kernels=false 2>&1 | quiet > $OUT/train_a1_wtf32.txt
+  grep "^# [^t]\|per iteration" $OUT/train_a1_wtf32.txt | tail -4
 fi
 
 if [ "$PHASE" = extra ]; then
