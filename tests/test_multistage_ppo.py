@@ -7,6 +7,7 @@ import copy
 import pytest
 import torch
 from rsl_rl.algorithms import PPO
+from ppo_helpers import fill_rollout, paired_updates
 from tensordict import TensorDict
 
 from warp_snn.aux_ppo import AuxiliaryPPO, clipped_surrogate, default_aux_weights, validate_aux_weights
@@ -56,32 +57,13 @@ def _build(alg_class: str, seed: int = 0, **alg_kw):
 
 
 def _rollout(alg, seed: int = 1) -> None:
-    """Fill the storage through the real act / process_env_step / compute_returns path."""
-    generator = torch.Generator().manual_seed(seed)
-    torch.manual_seed(seed)
-    alg.train_mode()
-    with torch.inference_mode():
-        obs = _obs(generator)
-        for _ in range(STEPS):
-            alg.act(obs)
-            obs = _obs(generator)
-            rewards = torch.randn(NUM_ENVS, generator=generator)
-            dones = torch.zeros(NUM_ENVS, dtype=torch.long)
-            alg.process_env_step(obs, rewards, dones, {})
-        alg.compute_returns(obs)
+    fill_rollout(alg, _obs, NUM_ENVS, STEPS, seed)
 
 
 def test_final_only_weights_reproduce_plain_ppo():
     plain = _build("PPO")
     aux = _build("warp_snn.aux_ppo:AuxiliaryPPO", aux_weights=[0.0, 0.0, 1.0])
-    aux.actor.load_state_dict(plain.actor.state_dict())
-    aux.critic.load_state_dict(plain.critic.state_dict())
-    for alg in (plain, aux):
-        _rollout(alg)
-    torch.manual_seed(5)
-    losses_plain = plain.update()
-    torch.manual_seed(5)
-    losses_aux = aux.update()
+    losses_plain, losses_aux = paired_updates(plain, aux, _rollout)
     for key in ("value", "surrogate", "entropy"):
         assert losses_aux[key] == losses_plain[key], key
     assert losses_aux["surrogate_head2"] == losses_plain["surrogate"]

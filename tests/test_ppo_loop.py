@@ -7,6 +7,7 @@ import copy
 import pytest
 import torch
 from rsl_rl.algorithms import PPO
+from ppo_helpers import fill_rollout, paired_updates
 from tensordict import TensorDict
 
 from tasks.train_cfg import TrainCfg
@@ -51,18 +52,7 @@ def _same_weights(dst, src) -> None:
 
 
 def _rollout(alg, seed: int = 1) -> None:
-    """Fill the storage through the real act / process_env_step / compute_returns path."""
-    generator = torch.Generator().manual_seed(seed)
-    torch.manual_seed(seed)
-    alg.train_mode()
-    with torch.inference_mode():
-        obs = _obs(generator)
-        for _ in range(STEPS):
-            alg.act(obs)
-            obs = _obs(generator)
-            alg.process_env_step(obs, torch.randn(NUM_ENVS, generator=generator) * 3,
-                                 torch.zeros(NUM_ENVS, dtype=torch.long), {})
-        alg.compute_returns(obs)
+    fill_rollout(alg, _obs, NUM_ENVS, STEPS, seed, reward_scale=3.0)
 
 
 def _realised_kl(alg) -> float:
@@ -77,13 +67,7 @@ def _realised_kl(alg) -> float:
 def test_without_the_penalty_it_is_rsl_rls_ppo_exactly(schedule):
     plain = _build("PPO", schedule=schedule)
     ours = _build(KL_PENALTY_PPO, schedule=schedule, kl_coef=0.0)
-    _same_weights(ours, plain)
-    for alg in (plain, ours):
-        _rollout(alg)
-    torch.manual_seed(5)
-    losses_plain = plain.update()
-    torch.manual_seed(5)
-    losses_ours = ours.update()
+    losses_plain, losses_ours = paired_updates(plain, ours, _rollout)
     assert losses_ours == losses_plain  # no kl_penalty key either
     for (name, p), q in zip([*plain.actor.named_parameters(), *plain.critic.named_parameters()],
                             [*ours.actor.parameters(), *ours.critic.parameters()]):
