@@ -32,14 +32,15 @@ R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so
 # starts afresh: the MLP beside the PopSAN variants (the acceptance's "trained the same way", and the teacher
 # for later distillations), the PopSAN with the humanoid's narrower first layer (256, 256, 256; on the CPU its
 # mean jumps a third as far under weight noise as the (512, 256, 128) one's), the PopSAN with PPO's KL penalty
-# (ppo.kl_coef 1 and 10: a pull back on the samples the clip no longer holds; on the CPU, 64 envs x 60
-# iterations, they halve / divide by ten the realised update KL at the same tracking). The rough runs (1500
+# (ppo.kl_coef 1 and 0.3: a pull back on the samples the clip no longer holds; on the CPU, 64 A1 envs x 60
+# iterations, 1 and 10 halve / divide by twelve the realised update KL at the same tracking, while on a contextual
+# bandit 1 and 10 slow the PopSAN's learning 2x and 15x within 50 iterations). The rough runs (1500
 # iterations each: Cassie, ANYmal-C, the A1-rough MLP) need a lease of their own, with their checkpoints kept.
 # RUNS_OVERRIDE (same format) replaces the list for one call.
 RUNS="a1_flat_mlp|a1_flat|actor=mlp max_iterations=500
 a1_flat_popsan_h256|a1_flat|actor=popsan max_iterations=500 policy.actor_hidden_dims=[256,256,256]
 a1_flat_popsan_kl1|a1_flat|actor=popsan max_iterations=500 ppo.kl_coef=1.0
-a1_flat_popsan_kl10|a1_flat|actor=popsan max_iterations=500 ppo.kl_coef=10.0"
+a1_flat_popsan_kl03|a1_flat|actor=popsan max_iterations=500 ppo.kl_coef=0.3"
 RUNS=${RUNS_OVERRIDE:-$RUNS}
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ] || [ "$PHASE" = snn ]; then
