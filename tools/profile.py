@@ -1,4 +1,4 @@
-"""Benchmarks and probes: `python tools/profile.py snn|terrain|env|train|kl|distill|sensitivity [key=value ...]`.
+"""Benchmarks and probes: `python tools/profile.py snn|terrain|env|train|kl|distill|sensitivity|bandit [key=value ...]`.
 
 Each subcommand lives beside the code it measures (`<package>/benchmark.py`, function `main(argv)`),
 so this tool only dispatches. Results print as a table with the device name; record them in
@@ -20,6 +20,7 @@ SUBCOMMANDS = {
     "kl": "tasks.kl_probe",
     "distill": "tasks.distill_probe",
     "sensitivity": "tasks.sensitivity_probe",
+    "bandit": "tasks.bandit_probe",
 }
 
 

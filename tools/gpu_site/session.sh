@@ -7,8 +7,9 @@
 #                                                          the call's start: no idle gap for the pool to reclaim)
 #        bash tools/gpu_site/session.sh extra             (train benchmark with policy.backward_tf32 and at 16384
 #                                                          envs, env of the other robots)
-#        bash tools/gpu_site/session.sh bwtrain <seconds> (the train benchmark with policy.backward_tf32, then the
-#                                                          trainings until <seconds> after the call's start)
+#        bash tools/gpu_site/session.sh bwtrain <seconds> (the train benchmark with policy.backward_tf32 and with
+#                                                          policy.weight_tf32 too, then the trainings until
+#                                                          <seconds> after the call's start)
 #        bash tools/gpu_site/session.sh quick             (the bench's essentials in ~5 min)
 #        bash tools/gpu_site/session.sh snn               (graph tests + SNN benchmark, ~2 min)
 # A training goes on from, in this order: its run folder under /root/runs (an earlier call on this machine),

@@ -1,0 +1,106 @@
+"""`python tools/profile.py bandit actor=popsan|mlp [iterations=50 num_envs=512 kl_coef=0 ...]`.
+
+The same rsl-rl PPO as tools/train.py (through `warp_snn.ppo_loop.SurrogatePPO`), on a task without physics:
+a contextual bandit. Each step draws 48 Gaussian observations o; the target action is a* = tanh(W o) for a
+fixed random W (12 actions); the reward is exp(-|a - a*|^2 / (2 x 12 x sigma^2)); every step is terminal
+(gamma 0). Why: it separates whether an actor can be trained by PPO at all from the legged env, in minutes on
+the CPU. Every 10 iterations it prints the deterministic reward of the mean on 2048 held-out observations, the
+action std, and how far the whole update moved the rollout's policy (`tasks.policy_shift`: mean KL and clip
+fraction), which for a PopSAN grows as it learns (docs/benchmarks.md, 2026-12-14 late evening).
+"""
+
+from __future__ import annotations
+
+import time
+
+import torch
+from rsl_rl.algorithms import PPO
+from tensordict import TensorDict
+
+from .policy_shift import policy_shift
+
+OBS_DIM, ACT_DIM, STEPS = 48, 12, 24
+DEFAULTS = {"actor": "popsan", "iterations": "50", "num_envs": "512", "kl_coef": "0", "learning_rate": "3e-4",
+            "init_std": "1.0", "hidden": "512,256,128", "sigma": "0.25", "seed": "0"}
+
+
+class _BanditEnv:
+    """What PPO.construct_algorithm reads of a VecEnv."""
+
+    def __init__(self, num_envs: int):
+        self.num_envs, self.num_actions = num_envs, ACT_DIM
+
+
+def _parse(argv: list[str]) -> dict:
+    opts = dict(DEFAULTS)
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if not sep or key not in opts:
+            raise SystemExit(f"bandit: unknown argument {arg!r}; keys: {', '.join(DEFAULTS)}")
+        opts[key] = value
+    if opts["actor"] not in ("popsan", "mlp"):
+        raise SystemExit(f"bandit: actor must be popsan or mlp, got {opts['actor']!r}")
+    return opts
+
+
+def _algorithm(opts: dict, num_envs: int) -> PPO:
+    hidden = [int(h) for h in opts["hidden"].split(",")]
+    gaussian = {"class_name": "GaussianDistribution", "init_std": float(opts["init_std"])}
+    if opts["actor"] == "popsan":
+        actor = {"class_name": "warp_snn.rsl_rl_actor:PopSANActorModel", "hidden_dims": hidden,
+                 "distribution_cfg": gaussian}
+    else:
+        actor = {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu", "distribution_cfg": gaussian}
+    cfg = {"algorithm": {"class_name": "warp_snn.ppo_loop:SurrogatePPO", "kl_coef": float(opts["kl_coef"]),
+                         "learning_rate": float(opts["learning_rate"]), "schedule": "fixed", "gamma": 0.0, "lam": 0.0},
+           "actor": actor, "critic": {"class_name": "MLPModel", "hidden_dims": [128, 128], "activation": "elu"},
+           "obs_groups": {"actor": ["policy"], "critic": ["policy"]}, "num_steps_per_env": STEPS, "multi_gpu": None}
+    obs = TensorDict({"policy": torch.zeros(num_envs, OBS_DIM)}, batch_size=[num_envs])
+    return PPO.construct_algorithm(obs, _BanditEnv(num_envs), cfg, "cpu")
+
+
+def main(argv: list[str]) -> int:
+    opts = _parse(argv)
+    num_envs, sigma = int(opts["num_envs"]), float(opts["sigma"])
+    torch.manual_seed(int(opts["seed"]))
+    target_map = torch.randn(ACT_DIM, OBS_DIM, generator=torch.Generator().manual_seed(123)) * 1.5 / OBS_DIM**0.5
+
+    def reward(actions, obs):
+        error = actions - torch.tanh(obs @ target_map.t())
+        return torch.exp(-(error**2).sum(-1) / (2 * sigma**2 * ACT_DIM))
+
+    alg = _algorithm(opts, num_envs)
+    generator = torch.Generator().manual_seed(int(opts["seed"]) + 1)
+
+    def draw():
+        return TensorDict({"policy": torch.randn(num_envs, OBS_DIM, generator=generator)}, batch_size=[num_envs])
+
+    held_out = torch.randn(2048, OBS_DIM, generator=torch.Generator().manual_seed(7))
+    print(f"# bandit, actor {opts['actor']} {opts['hidden']}, {num_envs} envs x {STEPS} steps per iteration, "
+          f"kl_coef {opts['kl_coef']}, fixed rate {opts['learning_rate']}, CPU")
+    start = time.perf_counter()
+    for iteration in range(1, int(opts["iterations"]) + 1):
+        alg.train_mode()
+        with torch.inference_mode():
+            obs = draw()
+            for _ in range(STEPS):
+                actions = alg.act(obs)
+                rewards = reward(actions, obs["policy"])
+                obs = draw()
+                alg.process_env_step(obs, rewards, torch.ones(num_envs, dtype=torch.long), {})
+            alg.compute_returns(obs)
+        st = alg.storage
+        rollout = (st.observations.flatten(0, 1).clone(), st.actions.flatten(0, 1).clone(),
+                   st.actions_log_prob.flatten(0, 1).clone(), tuple(p.flatten(0, 1).clone() for p in st.distribution_params))
+        alg.update()
+        if iteration % 10 and iteration != 1:
+            continue
+        kl, ratio = policy_shift(alg.actor, *rollout)
+        alg.eval_mode()
+        with torch.inference_mode():
+            mean = alg.actor(TensorDict({"policy": held_out}, batch_size=[len(held_out)]))
+        print(f"it {iteration:4d}  deterministic reward {reward(mean, held_out).mean().item():.3f}  "
+              f"std {alg.actor.distribution.std.mean().item():.3f}  update KL {kl.mean().item():.4f}  "
+              f"clip fraction {((ratio - 1).abs() > alg.clip_param).float().mean().item():.2f}  "
+              f"{time.perf_counter() - start:.0f} s", flush=True)
+    return 0

@@ -1,0 +1,30 @@
+"""profile.py bandit: PPO on a physics-free contextual bandit prints its learning and update-size lines."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from tasks import bandit_probe
+
+LINE = re.compile(r"it +(\d+)  deterministic reward ([\d.]+)  std ([\d.]+)  update KL ([\d.]+)  clip fraction ([\d.]+)")
+
+
+@pytest.mark.parametrize("actor", ["mlp", "popsan"])
+def test_it_trains_and_reports_every_tenth_iteration(actor, capsys):
+    assert bandit_probe.main([f"actor={actor}", "iterations=10", "num_envs=16", "hidden=16,16",
+                              "kl_coef=1.0"]) == 0
+    rows = [LINE.search(line) for line in capsys.readouterr().out.splitlines()]
+    rows = [r for r in rows if r]
+    assert [int(r.group(1)) for r in rows] == [1, 10]
+    for r in rows:
+        reward, std, kl, clip = (float(r.group(i)) for i in range(2, 6))
+        assert 0.0 <= reward <= 1.0 and std > 0.0 and kl > 0.0 and 0.0 <= clip <= 1.0
+
+
+def test_unknown_or_bad_arguments_are_refused():
+    with pytest.raises(SystemExit, match="unknown argument 'lr=1'"):
+        bandit_probe.main(["lr=1"])
+    with pytest.raises(SystemExit, match="actor must be popsan or mlp"):
+        bandit_probe.main(["actor=cnn"])
