@@ -18,7 +18,7 @@ from omegaconf.errors import OmegaConfBaseException
 from . import registry
 from .registry import valid_keys
 from .config import LocomotionCfg, resolve_timing, validate
-from .train_cfg import ACTORS, DISTILL_DEFAULTS, POPSAN_PPO_DEFAULTS, TrainCfg
+from .train_cfg import ACTORS, DISTILL_DEFAULTS, POPSAN_PPO_DEFAULTS, RMA_PHASES, RMA_TASK_DEFAULTS, TrainCfg
 
 
 class ConfigError(ValueError):
@@ -93,6 +93,7 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
         raise ConfigError("teacher= distils a fresh actor and init= starts PPO from trained weights: pass one")
     if train.save_interval < 1:
         raise ConfigError(f"save_interval must be >= 1, got {train.save_interval}")
+    _check_rma(train)
     if train.policy.surrogate_half_width <= 0:
         raise ConfigError(f"policy.surrogate_half_width must be > 0, got {train.policy.surrogate_half_width}")
     if train.device == "auto":
@@ -104,11 +105,14 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
         train.max_iterations = 3  # small CPU default: the run finishes in minutes and writes a checkpoint
     elif train.max_iterations is None:
         train.max_iterations = 1500
-    try:
-        base = registry.get_cfg(train.task)
-    except KeyError as exc:
-        raise ConfigError(str(exc.args[0])) from None
+    base = _rma_base_task(train, train_part) if train.rma.phase == "adapt" else None
+    if base is None:
+        try:
+            base = registry.get_cfg(train.task)
+        except KeyError as exc:
+            raise ConfigError(str(exc.args[0])) from None
     task: LocomotionCfg = _merge(base, task_part, f"task {train.task!r}", task_keys)
+    _rma_task(train, task, task_part)
     task.env.num_envs = train.num_envs
     task.env.seed = train.seed
     if train.policy_hz is not None:
@@ -119,6 +123,67 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     return train, task
+
+
+RMA_ADOPTED = ("task", "actor", "timesteps", "stages", "final_timesteps", "policy")
+
+
+def _check_rma(train: TrainCfg) -> None:
+    r = train.rma
+    if r.phase not in RMA_PHASES:
+        raise ConfigError(f"rma.phase must be one of {RMA_PHASES}, got {r.phase!r}")
+    if r.phase == "off":
+        return
+    if train.stages > 1:
+        raise ConfigError("rma needs a single-stage actor (stages=1)")
+    if train.teacher is not None:
+        raise ConfigError("rma and teacher= are separate ways to train an actor: pass one")
+    if r.latent_dim < 1 or r.history_length < 1:
+        raise ConfigError(f"rma.latent_dim and rma.history_length must be >= 1, got {r.latent_dim}, {r.history_length}")
+    if r.phase == "adapt":
+        if not r.base:
+            raise ConfigError("rma.phase=adapt needs rma.base=<the rma.phase=base run>")
+        if not os.path.exists(r.base):
+            raise ConfigError(f"rma.base: {r.base!r} does not exist (a run directory or a model_<iteration>.pt file)")
+        if train.multi_gpu:
+            raise ConfigError("rma.phase=adapt runs on one device (multi_gpu=false)")
+        if train.init is not None:
+            raise ConfigError("rma.phase=adapt starts from rma.base=; init= is for PPO from a checkpoint")
+
+
+def _rma_base_task(train: TrainCfg, train_part: dict) -> LocomotionCfg:
+    """rma.phase=adapt: the base run's task config; `train` takes its task, actor and sizes (RMA_ADOPTED)."""
+    given = [k for k in RMA_ADOPTED if k in train_part]
+    if given:
+        raise ConfigError(f"rma.phase=adapt takes {', '.join(RMA_ADOPTED)} from the base run; drop {given[0]!r}")
+    from . import checkpoint  # noqa: PLC0415
+
+    try:
+        path, payload = checkpoint.load_resume(train.rma.base)
+    except checkpoint.CheckpointError as exc:
+        raise ConfigError(f"rma.base: {exc}") from None
+    base_train, base_task = resume_configs(payload["config"], [])
+    if base_train.rma.phase != "base":
+        raise ConfigError(f"rma.base: {path!r} is not an rma.phase=base run (its rma.phase is "
+                          f"{base_train.rma.phase!r})")
+    for key in RMA_ADOPTED:
+        setattr(train, key, getattr(base_train, key))
+    train.rma.latent_dim, train.rma.encoder_hidden_dims = base_train.rma.latent_dim, base_train.rma.encoder_hidden_dims
+    train.rma.base = path
+    return base_task
+
+
+def _rma_task(train: TrainCfg, task: LocomotionCfg, task_part: dict) -> None:
+    """The env groups and the randomisation an RMA phase needs."""
+    phase = train.rma.phase
+    if phase == "off":
+        return
+    task.observations.env_factors = True
+    task.observations.history_length = train.rma.history_length if phase == "adapt" else 0
+    given = task_part.get("domain_rand", {})
+    for key, value in RMA_TASK_DEFAULTS.items():
+        if phase == "base" and key not in given:
+            setattr(task.domain_rand, key, value)
 
 
 def describe_keys() -> str:

@@ -125,6 +125,11 @@ class ObservationsCfg:
     # height-scan grid in the base's yaw frame [m]; None: legged_gym's 17 x 11 points, 0.1 m apart
     height_points_x: list[float] | None = None
     height_points_y: list[float] | None = None
+    # RMA (tasks/rma.py): an "env_factors" group (friction, added base mass, the per-joint motor strengths) and,
+    # when > 0, a "history" group of the last `history_length` proprioceptive policy rows (the row without its
+    # height scan), oldest first, flattened to (N, history_length x width); a reset env's history is its first row
+    env_factors: bool = False
+    history_length: int = 0
 
 
 @dataclass
@@ -214,6 +219,10 @@ class DomainRandCfg:
     push_robots: bool = True
     push_interval_s: float = 15.0
     max_push_vel_xy: float = 1.0
+    # per env and joint, a factor on the PD torque (before the effort clamp), drawn once at creation: RMA's
+    # motor strength (Kumar et al. 2021), one of the env factors `observations.env_factors` exposes
+    randomize_motor_strength: bool = False
+    motor_strength_range: tuple[float, float] = (0.9, 1.1)
 
 
 @dataclass
@@ -290,6 +299,11 @@ def validate(cfg: LocomotionCfg) -> None:
         raise ValueError(f"observations.layout must be 'legged_gym' or 'pbrs_humanoid', got {layout!r}")
     if cfg.observations.gait_clock and cfg.observations.layout != "legged_gym":
         raise ValueError("observations.gait_clock applies to the legged_gym layout (pbrs_humanoid has its own phase)")
+    if not isinstance(cfg.observations.history_length, int) or cfg.observations.history_length < 0:
+        raise ValueError(f"observations.history_length must be an int >= 0, got {cfg.observations.history_length!r}")
+    low, high = cfg.domain_rand.motor_strength_range
+    if cfg.domain_rand.randomize_motor_strength and not 0 < low <= high:
+        raise ValueError(f"domain_rand.motor_strength_range must be 0 < low <= high, got {(low, high)}")
     if not cfg.observations.gait_period > 0:
         raise ValueError(f"observations.gait_period must be > 0, got {cfg.observations.gait_period!r}")
     if not cfg.env.episode_length_s > 0:

@@ -84,6 +84,7 @@ def pd_torque_kernel(
     dofs_per_env: int,
     kp: wp.array[float],
     kd: wp.array[float],
+    strength: wp.array2d[float],
     effort_limit: wp.array[float],
     joint_f: wp.array[float],
     torques: wp.array2d[float],
@@ -91,7 +92,7 @@ def pd_torque_kernel(
     e, j = wp.tid()
     qi = e * coords_per_env + q_index[j]
     di = e * dofs_per_env + qd_index[j]
-    tau = kp[j] * (targets[e, j] - joint_q[qi]) - kd[j] * joint_qd[di]
+    tau = strength[e, j] * (kp[j] * (targets[e, j] - joint_q[qi]) - kd[j] * joint_qd[di])
     tau = wp.clamp(tau, -effort_limit[j], effort_limit[j])
     joint_f[di] = tau
     torques[e, j] = tau
@@ -448,8 +449,12 @@ class LocomotionEnv:
             inv = model.body_inv_mass.numpy()
             inv[base_ids] = 1.0 / mass[base_ids]
             model.body_inv_mass.assign(inv)
+        strength = np.ones((n, self.num_actions), np.float32)
+        if dr.randomize_motor_strength:  # drawn last: the other draws stay those of a run without it
+            strength = rng.uniform(*dr.motor_strength_range, size=strength.shape).astype(np.float32)
         self.friction = wp.array(friction, dtype=float)
         self.added_mass = wp.array(added_mass, dtype=float)
+        self.motor_strength = wp.array(strength, dtype=float)
 
         sim = cfg.sim
         contacts = sim.contacts
@@ -575,14 +580,9 @@ class LocomotionEnv:
         self._noise_vec = arr(obs_mod.noise_vector(cfg, a, self.num_heights, self.n_feet))
         self._obs = [z((n, self.num_obs), dtype=f32) for _ in range(2)]
         self._critic = [z((n, self.num_privileged_obs), dtype=f32) for _ in range(2)]
-        self._obs_dicts = [
-            TensorDict(
-                {"policy": wp.to_torch(self._obs[i]), "critic": wp.to_torch(self._critic[i])},
-                batch_size=[n],
-                device=self.torch_device,
-            )
-            for i in range(2)
-        ]
+        groups = [{"policy": wp.to_torch(self._obs[i]), "critic": wp.to_torch(self._critic[i])} for i in range(2)]
+        self._setup_rma_groups(cfg, groups)
+        self._obs_dicts = [TensorDict(g, batch_size=[n], device=self.torch_device) for g in groups]
         self._obs_slot = 0
 
         # torch views (zero-copy)
@@ -606,6 +606,35 @@ class LocomotionEnv:
         self._partial_ended = torch.zeros(n, device=self.torch_device)  # ended this step, begun part-way
         self._ep_means_cols = torch.tensor(self._reward_cols, device=self.torch_device, dtype=torch.long)
         self.extras: dict = {}
+
+    def _setup_rma_groups(self, cfg: LocomotionCfg, groups: list[dict]) -> None:
+        """The optional RMA groups (`observations.env_factors`, `observations.history_length`) of both slots."""
+        o, n = cfg.observations, self.num_envs
+        t = wp.to_torch
+        # friction, added base mass, motor strengths: fixed per env from creation on
+        self.env_factors_t = torch.cat([t(self.friction)[:, None], t(self.added_mass)[:, None],
+                                        t(self.motor_strength)], dim=1)
+        self.num_env_factors = self.env_factors_t.shape[1]
+        self.history_width = self.num_obs - self.num_heights  # the policy row without its height scan
+        self._history = None
+        if o.env_factors:
+            for g in groups:
+                g["env_factors"] = self.env_factors_t
+        if o.history_length > 0:
+            self._history = [torch.zeros(n, o.history_length, self.history_width, device=self.torch_device)
+                             for _ in range(2)]
+            self._done_mask_t = t(self.done_mask)
+            for g, h in zip(groups, self._history, strict=True):
+                g["history"] = h.view(n, -1)
+
+    def _update_history(self) -> None:
+        """Shift the new slot's history by one row and append the current proprioceptive row; envs reset this
+        step (and every env after `reset()`) start a history filled with their first row. On the device."""
+        new, old = self._history[self._obs_slot], self._history[self._obs_slot ^ 1]
+        row = wp.to_torch(self._obs[self._obs_slot])[:, None, : self.history_width]
+        torch.cat([old[:, 1:], row], dim=1, out=new)
+        fresh = self._done_mask_t[:, None, None]
+        new.copy_(torch.where(fresh, row.expand_as(new), new))
 
     def _setup_physics_graph(self) -> None:
         self._graph = None
@@ -750,6 +779,7 @@ class LocomotionEnv:
                     info.dofs_per_env,
                     self._kp,
                     self._kd,
+                    self.motor_strength,
                     self._effort,
                 ],
                 outputs=[self.control.joint_f, self.torques],
@@ -1048,6 +1078,12 @@ class LocomotionEnv:
 
     def _compute_observations(self) -> None:
         self._obs_slot ^= 1
+        self._write_observations()
+        if self._history is not None:
+            self._update_history()
+
+    def _write_observations(self) -> None:
+        """The policy and critic rows of the current slot (one kernel per layout)."""
         info, o = self.robot, self.cfg.observations
         sc = o.scales
         heights = self._empty_heights

@@ -50,6 +50,7 @@ def deterministic_task_cfg(task, num_envs: int, command: list[float]):
     task.domain_rand.push_robots = False
     task.domain_rand.randomize_friction = False
     task.domain_rand.randomize_base_mass = False
+    task.domain_rand.randomize_motor_strength = False
     task.init_state.base_vel_range = 0.0  # start at rest in the default pose
     task.init_state.joint_pos_scale_range = (1.0, 1.0)
     r = task.commands.ranges
@@ -67,7 +68,7 @@ def build_actor(train, env, state_dict: dict):
     return actor.to(env.device).eval()
 
 
-def export_metadata(env, train) -> dict:
+def export_metadata(env, train, actor) -> dict:
     info = env.robot
     return {
         "joint_names": list(info.joint_names),
@@ -76,10 +77,21 @@ def export_metadata(env, train) -> dict:
         "kd": [float(v) for v in info.kd],
         "action_scale": float(env.cfg.control.action_scale),
         "obs_dim": int(env.num_obs),
+        # RMA actors take [policy row, history] (phase 2) or [policy row, env factors] (phase 1) as one row
+        "input_dim": int(export_input(actor, env.get_observations()).shape[-1]),
         "policy_hz": 1.0 / env.dt,
         "actor": train.actor,
         "timesteps": int(train.timesteps),
+        "rma": {"phase": train.rma.phase, "history_length": int(env.cfg.observations.history_length),
+                "history_width": int(env.history_width), "env_factors": ["friction", "added_base_mass"]
+                + [f"motor_strength_{j}" for j in info.joint_names]},
     }
+
+
+def export_input(actor, obs) -> torch.Tensor:
+    """The rows an exported actor takes: the policy group, or an RMA actor's [policy row, history / factors]."""
+    flat = getattr(actor, "flat_input", None)
+    return flat(obs) if flat is not None else obs["policy"]
 
 
 def plot_tracking(path: str, dt: float, commands, measured, torques, joint_names) -> None:
@@ -144,8 +156,8 @@ def play(cfg: PlayCfg, train, task, state_dict: dict) -> dict:
     if cfg.export:
         from .policy_export import export_onnx, export_torchscript  # noqa: PLC0415
 
-        check = env.get_observations()["policy"][: min(8, env.num_envs)].detach().clone()
+        check = export_input(actor, env.get_observations())[: min(8, env.num_envs)].detach().clone()
         result["torchscript_max_diff"] = export_torchscript(actor, os.path.join(cfg.export, "policy.pt"), check)
         result["onnx_max_diff"] = export_onnx(actor, os.path.join(cfg.export, "policy.onnx"), check,
-                                              export_metadata(env, train))
+                                              export_metadata(env, train, actor))
     return result

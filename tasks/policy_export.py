@@ -15,9 +15,11 @@ import torch
 def _reference(actor, obs: torch.Tensor) -> torch.Tensor:
     from tensordict import TensorDict  # noqa: PLC0415
 
-    group = actor.obs_groups[0]
+    from_flat = getattr(actor, "tensordict_from_flat", None)  # RMA actors: [policy row, history / factors]
+    obs = obs.to(next(actor.parameters()).device)
+    td = from_flat(obs) if from_flat is not None else TensorDict({actor.obs_groups[0]: obs}, batch_size=[obs.shape[0]])
     with torch.no_grad():
-        return actor(TensorDict({group: obs}, batch_size=[obs.shape[0]])).cpu()
+        return actor(td).cpu()
 
 
 def export_torchscript(actor, path: str, check_obs: torch.Tensor) -> float:
@@ -39,7 +41,7 @@ def export_onnx(actor, path: str, check_obs: torch.Tensor, metadata: dict) -> fl
 
     module = actor.as_onnx(verbose=False).to("cpu").eval()
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    dummy = torch.zeros(1, actor.obs_dim)
+    dummy = torch.zeros(1, getattr(module, "input_size", actor.obs_dim))
     torch.onnx.export(module, (dummy,), path, input_names=["obs"], output_names=["actions"],
                       dynamic_axes={"obs": {0: "batch"}, "actions": {0: "batch"}}, opset_version=17,
                       dynamo=False)

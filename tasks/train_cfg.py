@@ -64,6 +64,30 @@ class DistillCfg:
 
 
 @dataclass
+class RMACfg:
+    """Rapid Motor Adaptation (tasks/rma.py), the paper's A1 set-up. `phase=base`: the actor acts on its
+    observations plus a latent of the env factors (friction, added base mass, motor strengths, all randomised
+    unless set otherwise) from an MLP encoder, trained end to end with PPO. `phase=adapt base=<phase-1 run>`:
+    an adaptation module learns that latent from the last `history_length` proprioceptive rows while the
+    frozen base policy acts on its estimate (the deployable policy); the run takes the base run's task,
+    actor and sizes."""
+
+    phase: str = "off"  # off | base | adapt
+    base: str | None = None  # phase adapt: the phase-1 run (dir or checkpoint)
+    latent_dim: int = 18  # the paper's code (RMA: 8)
+    encoder_hidden_dims: list[int] = field(default_factory=lambda: [256, 128])
+    history_length: int = 50  # RMA's 50 policy steps (1 s at 50 Hz)
+    learning_rate: float = 5e-4
+    num_learning_epochs: int = 1
+    num_mini_batches: int = 4
+
+
+RMA_PHASES = ("off", "base", "adapt")
+# what the env factors vary unless the command line says otherwise (friction is randomised by default already)
+RMA_TASK_DEFAULTS = {"randomize_base_mass": True, "randomize_motor_strength": True}
+
+
+@dataclass
 class PolicyCfg:
     """Actor and critic networks. The PopSAN fields apply when actor=popsan."""
 
@@ -125,5 +149,6 @@ class TrainCfg:
     # small against how far a PPO update moves a spiking actor's mean: docs/benchmarks.md, 2026-12-14 night)
     init_std: float | None = None
     distill: DistillCfg = field(default_factory=DistillCfg)
+    rma: RMACfg = field(default_factory=RMACfg)
     ppo: PPOCfg = field(default_factory=PPOCfg)
     policy: PolicyCfg = field(default_factory=PolicyCfg)

@@ -20,7 +20,7 @@ import time
 import torch
 from rsl_rl.algorithms import PPO
 
-from . import checkpoint, distillation
+from . import checkpoint, distillation, rma
 from .cli import ConfigError
 from .policy_shift import rollout_shift
 from .train_cfg import TrainCfg, stage_timesteps
@@ -29,6 +29,7 @@ POPSAN_ACTOR = "warp_snn.rsl_rl_actor:PopSANActorModel"
 MULTISTAGE_ACTOR = "warp_snn.rsl_rl_multistage:MultiStagePopSANActorModel"
 AUX_PPO = "warp_snn.aux_ppo:AuxiliaryPPO"
 KL_PENALTY_PPO = "warp_snn.ppo_loop:SurrogatePPO"
+RMA_ACTORS = {"popsan": "tasks.rma:RMAPopSANActorModel", "mlp": "tasks.rma:RMAMLPActorModel"}
 
 
 def rsl_rl_config(train: TrainCfg) -> dict:
@@ -54,6 +55,11 @@ def rsl_rl_config(train: TrainCfg) -> dict:
     else:
         actor = {"class_name": "MLPModel", "hidden_dims": list(p.actor_hidden_dims), "activation": "elu",
                  "obs_normalization": p.obs_normalization, "distribution_cfg": distribution}
+    if train.rma.phase != "off":
+        r = train.rma
+        actor.update(class_name=RMA_ACTORS[train.actor], latent_dim=r.latent_dim, history_length=r.history_length,
+                     encoder_hidden_dims=list(r.encoder_hidden_dims),
+                     latent_source="history" if r.phase == "adapt" else "env_factors")
     ppo = dataclasses.asdict(train.ppo)
     steps = ppo.pop("num_steps_per_env")
     if algorithm["class_name"] == "PPO":  # rsl-rl's own PPO unless the KL penalty is asked for
@@ -182,11 +188,17 @@ class Trainer:
         self.rsl_cfg["multi_gpu"] = multi_gpu
         torch.manual_seed(train.seed)
         obs = env.get_observations()
+        self.adapting = train.rma.phase == "adapt"
         self.teacher = None
         if train.teacher is not None:  # distillation: rsl-rl's Distillation instead of PPO (tasks/distillation.py)
             self.teacher = (distillation.teacher_from_checkpoint(resume_payload) if resume_payload is not None
                             else distillation.load_teacher(train.teacher, task_cfg, env.num_actions))
             self.alg = distillation.build(obs, env, self.rsl_cfg, self.teacher, train, self.device)
+        elif self.adapting:  # RMA phase 2: the adaptation module regresses onto the base run's latent
+            try:
+                self.alg = rma.build_adaptation(obs, env, self.rsl_cfg, train, self.device, resume_payload is not None)
+            except (checkpoint.CheckpointError, ValueError) as exc:
+                raise ConfigError(f"rma.base: {exc}") from None
         else:
             self.alg: PPO = PPO.construct_algorithm(obs, env, self.rsl_cfg, self.device)
         self.iteration = 0
@@ -316,7 +328,7 @@ class Trainer:
             self._sync()
             t2 = time.perf_counter()
             shift = (rollout_shift(self.alg.actor, self.alg.storage, self.alg.clip_param, self.SHIFT_ENVS)
-                     if self.teacher is None else None)
+                     if self.teacher is None and not self.adapting else None)
             self.iteration += 1
             self.last_learn_time = t2 - t1
             self._log(losses, stats, t1 - t0, t2 - t1, steps, start_it, total, wall_start, shift)
@@ -342,7 +354,8 @@ class Trainer:
         fps = steps * self.env.num_envs / (collect + learn)
         scalars.update({f"Loss/{k}": float(v) for k, v in losses.items()})
         scalars["Loss/learning_rate"] = float(self.alg.learning_rate)
-        scalars["Policy/mean_std"] = float(self.actor.output_std.detach().mean())
+        if not self.adapting:  # phase 2 acts deterministically
+            scalars["Policy/mean_std"] = float(self.actor.output_std.detach().mean())
         # how far the whole update moved the rollout's policy (after it, on SHIFT_ENVS envs' samples)
         if shift is not None:
             scalars["Policy/update_kl"], scalars["Policy/update_clip_fraction"] = (float(v) for v in shift)
@@ -367,7 +380,7 @@ class Trainer:
         parts = [f"it {self.iteration}/{total} [{bar}]", f"{fps / 1e3:.1f}k steps/s"]
         for key, label in (("Train/mean_reward", "reward"), ("Train/mean_episode_length", "ep len"),
                            ("Episode_Reward/tracking_lin_vel", "lin vel"), ("Curriculum/terrain_level", "level"),
-                           ("Loss/behavior", "bc loss")):
+                           ("Loss/behavior", "bc loss"), ("Loss/adaptation_r2", "latent R2")):
             value = scalars.get(key)
             if value is not None and math.isfinite(value):
                 parts.append(f"{label} {value:.3g}")
