@@ -187,6 +187,19 @@ def test_adaptation_resumes_and_plays(adapt_dir, tmp_path, capsys):
     assert meta["input_dim"] == meta["obs_dim"] * 11  # the policy row and ten rows of history
 
 
+def test_a_base_run_exports_with_its_env_factors(base_dir, tmp_path, capsys):
+    out = tmp_path / "export"
+    assert load_tool("play").main([f"checkpoint={base_dir}", "num_envs=2", "steps=3", "device=cpu",
+                                   f"export={out}"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    diffs = {line.split(":")[0]: float(line.split(":")[1]) for line in lines if "max_diff" in line}
+    assert diffs["torchscript_max_diff"] < 1e-5 and diffs["onnx_max_diff"] < 1e-5
+    from tasks.policy_export import onnx_metadata
+
+    meta = onnx_metadata(str(out / "policy.onnx"))
+    assert meta["input_dim"] == meta["obs_dim"] + len(meta["rma"]["env_factors"]) == meta["obs_dim"] + 14
+
+
 @pytest.mark.parametrize("extra, message", [
     (["rma.phase=fast"], "rma.phase must be one of"),
     (["rma.phase=adapt"], "needs rma.base="),

@@ -35,13 +35,16 @@ R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so
 # mean jumps a third as far under weight noise as the (512, 256, 128) one's), the PopSAN with PPO's KL penalty
 # (ppo.kl_coef 1 and 0.3: a pull back on the samples the clip no longer holds; on the CPU, 64 A1 envs x 60
 # iterations, 1 and 10 halve / divide by twelve the realised update KL at the same tracking, while on a contextual
-# bandit 1 and 10 slow the PopSAN's learning 2x and 15x within 50 iterations). The rough runs (1500
+# bandit 1 and 10 slow the PopSAN's learning 2x and 15x within 50 iterations), and the PopSAN of the paper's
+# A1 set-up, RMA's phase 1 (rma.phase=base: the actor also sees a latent of friction, base mass and motor
+# strengths; 2026-12-15, replacing kl_coef 0.3, since on the bandit no penalty changed the ratio of learning to
+# jitter). The rough runs (1500
 # iterations each: Cassie, ANYmal-C, the A1-rough MLP) need a lease of their own, with their checkpoints kept.
 # RUNS_OVERRIDE (same format) replaces the list for one call.
 RUNS="a1_flat_mlp|a1_flat|actor=mlp max_iterations=500
 a1_flat_popsan_h256|a1_flat|actor=popsan max_iterations=500 policy.actor_hidden_dims=[256,256,256]
 a1_flat_popsan_kl1|a1_flat|actor=popsan max_iterations=500 ppo.kl_coef=1.0
-a1_flat_popsan_kl03|a1_flat|actor=popsan max_iterations=500 ppo.kl_coef=0.3"
+a1_flat_popsan_rma|a1_flat|actor=popsan max_iterations=500 rma.phase=base"
 RUNS=${RUNS_OVERRIDE:-$RUNS}
 
 if [ "$PHASE" = bench ] || [ "$PHASE" = all ] || [ "$PHASE" = quick ] || [ "$PHASE" = snn ]; then
