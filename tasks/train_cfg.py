@@ -77,7 +77,7 @@ class RMACfg:
     latent_dim: int = 18  # the paper's code (RMA: 8)
     encoder_hidden_dims: list[int] = field(default_factory=lambda: [256, 128])
     history_length: int = 50  # RMA's 50 policy steps (1 s at 50 Hz)
-    # phi's regression: at 5e-4 x 1 epoch phi explained 20 % of the latent's variance after 40 iterations on 64 CPU
+    # phi's regression: at 5e-4 x 1 epoch phi explained 11-21 % of the latent's variance after 40 iterations on 64 CPU
     # envs, at 2e-3 x 5 epochs 60-70 % (docs/benchmarks.md, 2026-12-15)
     learning_rate: float = 2e-3
     num_learning_epochs: int = 5
