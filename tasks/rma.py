@@ -212,7 +212,8 @@ class RMAAdaptation:
         self.optimizer = torch.optim.Adam(actor.adaptation.parameters(), lr=learning_rate)
         self.learning_rate = learning_rate
         self.epochs, self.mini_batches, self.max_grad_norm = num_learning_epochs, num_mini_batches, max_grad_norm
-        history, factors = actor.adaptation.history_length * actor.adaptation.width, actor.env_encoder.net[0].in_features
+        history = actor.adaptation.history_length * actor.adaptation.width
+        factors = actor.env_encoder.net[0].in_features
         self.histories = torch.zeros(num_steps, num_envs, history, device=device)
         self.factors = torch.zeros(num_steps, num_envs, factors, device=device)
         self.step = 0

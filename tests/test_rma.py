@@ -69,7 +69,8 @@ def test_env_factors_and_history_groups():
     factors = obs["env_factors"]
     assert factors.shape == (4, 2 + env.num_actions)
     assert task.domain_rand.randomize_base_mass and task.domain_rand.randomize_motor_strength  # RMA's defaults
-    assert torch.equal(factors[:, 0], wp.to_torch(env.friction)) and torch.equal(factors[:, 1], wp.to_torch(env.added_mass))
+    assert torch.equal(factors[:, 0], wp.to_torch(env.friction))
+    assert torch.equal(factors[:, 1], wp.to_torch(env.added_mass))
 
     _, task, env = _env(["observations.history_length=3", "domain_rand.push_robots=false"])
     width = env.history_width
