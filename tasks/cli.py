@@ -153,9 +153,6 @@ def _check_rma(train: TrainCfg) -> None:
 
 def _rma_base_task(train: TrainCfg, train_part: dict) -> LocomotionCfg:
     """rma.phase=adapt: the base run's task config; `train` takes its task, actor and sizes (RMA_ADOPTED)."""
-    given = [k for k in RMA_ADOPTED if k in train_part]
-    if given:
-        raise ConfigError(f"rma.phase=adapt takes {', '.join(RMA_ADOPTED)} from the base run; drop {given[0]!r}")
     from . import checkpoint  # noqa: PLC0415
 
     try:
@@ -163,6 +160,10 @@ def _rma_base_task(train: TrainCfg, train_part: dict) -> LocomotionCfg:
     except checkpoint.CheckpointError as exc:
         raise ConfigError(f"rma.base: {exc}") from None
     base_train, base_task = resume_configs(payload["config"], [])
+    # a key given with the base run's own value (e.g. task= from a script that passes it always) is fine
+    given = [k for k in RMA_ADOPTED if k in train_part and (k == "policy" or getattr(train, k) != getattr(base_train, k))]
+    if given:
+        raise ConfigError(f"rma.phase=adapt takes {', '.join(RMA_ADOPTED)} from the base run; drop {given[0]!r}")
     if base_train.rma.phase != "base":
         raise ConfigError(f"rma.base: {path!r} is not an rma.phase=base run (its rma.phase is "
                           f"{base_train.rma.phase!r})")

@@ -206,6 +206,7 @@ def test_a_base_run_exports_with_its_env_factors(base_dir, tmp_path, capsys):
     (["rma.phase=adapt"], "needs rma.base="),
     (["rma.phase=adapt", "rma.base=/nonexistent/run"], "does not exist"),
     (["rma.phase=adapt", "rma.base={base}", "actor=mlp"], "drop 'actor'"),
+    (["rma.phase=adapt", "rma.base={base}", "task=a1_flat", "timesteps=5"], "drop 'timesteps'"),
     (["rma.phase=adapt", "rma.base={adapt}"], "is not an rma.phase=base run"),
     (["rma.phase=base", "stages=2"], "single-stage"),
 ])
