@@ -9,7 +9,8 @@ action std, and how far the whole update moved the rollout's policy (`tasks.poli
 fraction), which for a PopSAN grows as it learns (docs/benchmarks.md, 2026-12-14 late evening).
 `surrogate_half_width=` sets the PopSAN's rectangular surrogate window, `first_layer_lr_scale=` steps the
 encoder and the first synapse (the MLP: its first layer) at that fraction of the rate, `schedule=adaptive
-desired_kl=<kl>` is rsl-rl's KL-adaptive rate (legged_gym's, at its 0.01 by default).
+desired_kl=<kl>` is rsl-rl's KL-adaptive rate (legged_gym's, at its 0.01 by default), `pop_dim=` the PopSAN's
+neurons per observation and per action (encoder and decoder populations, 10 by default).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from .policy_shift import policy_shift
 OBS_DIM, ACT_DIM, STEPS = 48, 12, 24
 DEFAULTS = {"actor": "popsan", "iterations": 50, "num_envs": 512, "kl_coef": 0.0, "learning_rate": 3e-4,
             "init_std": 1.0, "hidden": "512,256,128", "sigma": 0.25, "seed": 0, "surrogate_half_width": 0.5,
-            "first_layer_lr_scale": 1.0, "schedule": "fixed", "desired_kl": 0.01}
+            "first_layer_lr_scale": 1.0, "schedule": "fixed", "desired_kl": 0.01, "pop_dim": 10}
 
 
 class _BanditEnv:
@@ -55,7 +56,8 @@ def _algorithm(opts: dict, num_envs: int) -> PPO:
     gaussian = {"class_name": "GaussianDistribution", "init_std": float(opts["init_std"])}
     if opts["actor"] == "popsan":
         actor = {"class_name": "warp_snn.rsl_rl_actor:PopSANActorModel", "hidden_dims": hidden,
-                 "surrogate_half_width": float(opts["surrogate_half_width"]), "distribution_cfg": gaussian}
+                 "surrogate_half_width": float(opts["surrogate_half_width"]), "pop_dim": int(opts["pop_dim"]),
+                 "distribution_cfg": gaussian}
     else:
         actor = {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu", "distribution_cfg": gaussian}
     cfg = {"algorithm": {"class_name": "warp_snn.ppo_loop:SurrogatePPO", "kl_coef": float(opts["kl_coef"]),
@@ -101,7 +103,7 @@ def main(argv: list[str]) -> int:
     print(f"# bandit, actor {opts['actor']} {opts['hidden']}, {num_envs} envs x {STEPS} steps per iteration, "
           f"kl_coef {opts['kl_coef']}, {opts['schedule']} rate from {opts['learning_rate']} (desired KL "
           f"{opts['desired_kl']} if adaptive; first layer x{opts['first_layer_lr_scale']}), "
-          f"surrogate half-width {opts['surrogate_half_width']}, CPU")
+          f"surrogate half-width {opts['surrogate_half_width']}, pop_dim {opts['pop_dim']}, CPU")
     start = time.perf_counter()
     for iteration in range(1, int(opts["iterations"]) + 1):
         alg.train_mode()
