@@ -20,7 +20,7 @@ from rsl_rl.modules import MLP
 from tensordict import TensorDict
 from torch import nn
 
-from warp_snn.rsl_rl_actor import PopSANActorModel
+from warp_snn.rsl_rl_actor import ExportedSpikingActor, PopSANActorModel
 
 LATENT_GROUP = "rma_latent"  # stands for z while the base model sizes its network: [o, z]
 SOURCES = ("env_factors", "history")  # phase 1 reads e through mu, phase 2 the history through phi
@@ -160,39 +160,20 @@ class RMAPopSANActorModel(_RMAActor, PopSANActorModel):
         return self.as_jit()
 
 
-class ExportedRMAActor(nn.Module):
+class ExportedRMAActor(ExportedSpikingActor):
     """[policy row, env factors or history] -> deterministic actions, for rsl-rl-style TorchScript / ONNX export:
-    the latent from mu (phase 1) or phi (phase 2), the normaliser, then the network."""
-
-    is_recurrent: bool = False
+    the latent from mu (phase 1) or phi (phase 2), the normaliser, then the network (`policy`)."""
 
     def __init__(self, model: _RMAActor, net: nn.Module) -> None:
-        super().__init__()
+        super().__init__(model, net)
         self.policy_dim = int(model.policy_dim)
         self.input_size = int(model.policy_dim + model.extra_dim)
         source = model.adaptation if model.latent_source == "history" else model.env_encoder
         self.latent = copy.deepcopy(source)
-        self.obs_normalizer = copy.deepcopy(model.obs_normalizer)
-        self.net = net
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         obs, extra = x[:, : self.policy_dim], x[:, self.policy_dim :]
-        return self.net(self.obs_normalizer(torch.cat([obs, self.latent(extra)], dim=-1)))
-
-    @torch.jit.export
-    def reset(self) -> None:
-        pass
-
-    def get_dummy_inputs(self) -> tuple[torch.Tensor]:
-        return (torch.zeros(1, self.input_size),)
-
-    @property
-    def input_names(self) -> list[str]:
-        return ["obs"]
-
-    @property
-    def output_names(self) -> list[str]:
-        return ["actions"]
+        return self.policy(self.obs_normalizer(torch.cat([obs, self.latent(extra)], dim=-1)))
 
 
 class RMAAdaptation:

@@ -2,27 +2,18 @@
 
 from __future__ import annotations
 
-import glob
 import os
 import shutil
 
 import pytest
 import torch
+from tool_loader import load_checkpoint as _load
 from tool_loader import load_tool
+from tool_loader import train_run as _run
 
 SMALL = ["task=a1_flat", "num_envs=8", "device=cpu", "ppo.num_steps_per_env=4", "save_interval=1",
          "policy.critic_hidden_dims=[32,16]"]
 STUDENT = [*SMALL, "actor=popsan", "policy.actor_hidden_dims=[32,16]", "timesteps=3"]
-
-
-def _run(root, name, argv) -> str:
-    assert load_tool("train").main([*argv, f"log_root={root}", f"run_name={name}"]) == 0
-    (found,) = glob.glob(os.path.join(root, "a1_flat", f"*{name}"))
-    return found
-
-
-def _load(path):
-    return torch.load(path, weights_only=False)
 
 
 @pytest.fixture(scope="module")

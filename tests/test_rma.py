@@ -2,28 +2,19 @@
 
 from __future__ import annotations
 
-import glob
 import os
 
 import pytest
 import torch
 import warp as wp
 from tensordict import TensorDict
+from tool_loader import load_checkpoint as _load
 from tool_loader import load_tool
+from tool_loader import train_run as _run
 
 SMALL = ["task=a1_flat", "num_envs=8", "device=cpu", "ppo.num_steps_per_env=4", "save_interval=1",
          "policy.critic_hidden_dims=[32,16]", "policy.actor_hidden_dims=[32,16]", "rma.encoder_hidden_dims=[16]",
          "rma.latent_dim=4", "rma.history_length=10"]
-
-
-def _run(root, name, argv) -> str:
-    assert load_tool("train").main([*argv, f"log_root={root}", f"run_name={name}"]) == 0
-    (found,) = glob.glob(os.path.join(root, "a1_flat", f"*{name}"))
-    return found
-
-
-def _load(path):
-    return torch.load(path, weights_only=False)
 
 
 @pytest.fixture(scope="module")

@@ -15,3 +15,18 @@ def load_tool(name: str):
     sys.path.insert(0, os.path.join(ROOT, "tools"))  # for `import _bootstrap`, which takes it off again
     spec.loader.exec_module(module)
     return module
+
+
+def train_run(root, name: str, argv: list[str], task: str = "a1_flat") -> str:
+    """tools/train.py in-process with `argv` under `root` as run `name`; returns the run's directory."""
+    import glob  # noqa: PLC0415
+
+    assert load_tool("train").main([*argv, f"log_root={root}", f"run_name={name}"]) == 0
+    (found,) = glob.glob(os.path.join(str(root), task, f"*{name}"))
+    return found
+
+
+def load_checkpoint(path: str) -> dict:
+    import torch  # noqa: PLC0415
+
+    return torch.load(path, weights_only=False)
