@@ -34,6 +34,7 @@ class EnvFactorEncoder(nn.Module):
 
     def __init__(self, num_factors: int, latent_dim: int, hidden_dims) -> None:
         super().__init__()
+        self.num_factors = int(num_factors)
         self.net = MLP(num_factors, latent_dim, list(hidden_dims), "elu")
 
     def forward(self, factors: torch.Tensor) -> torch.Tensor:
@@ -84,6 +85,7 @@ class _RMAActor:
             if group not in obs.keys():
                 raise ValueError(f"the RMA actor needs the env's {group!r} observation group (tasks/rma.py)")
         self.latent_source = latent_source
+        self.policy_groups = [g for g in self.obs_groups if g != LATENT_GROUP]
         self.policy_dim = self.obs_dim - latent_dim
         self.env_encoder = EnvFactorEncoder(obs["env_factors"].shape[-1], latent_dim, encoder_hidden_dims)
         self.adaptation = None
@@ -100,7 +102,7 @@ class _RMAActor:
         return self.env_encoder(obs["env_factors"])
 
     def _policy_rows(self, obs: TensorDict) -> list[torch.Tensor]:
-        return [obs[g] for g in self.obs_groups if g != LATENT_GROUP]
+        return [obs[g] for g in self.policy_groups]
 
     def _actor_input(self, obs: TensorDict) -> torch.Tensor:
         return torch.cat([*self._policy_rows(obs), self.rma_latent(obs)], dim=-1)
@@ -118,8 +120,8 @@ class _RMAActor:
         return torch.cat([*self._policy_rows(obs), obs[self.latent_source]], dim=-1)
 
     def tensordict_from_flat(self, x: torch.Tensor) -> TensorDict:
-        """The inverse of `flat_input`."""
-        group = next(g for g in self.obs_groups if g != LATENT_GROUP)
+        """The inverse of `flat_input` (an actor of one policy group, as every task's)."""
+        (group,) = self.policy_groups
         return TensorDict({group: x[:, : self.policy_dim], self.latent_source: x[:, self.policy_dim :]},
                           batch_size=[x.shape[0]])
 
@@ -194,9 +196,8 @@ class RMAAdaptation:
         self.learning_rate = learning_rate
         self.epochs, self.mini_batches, self.max_grad_norm = num_learning_epochs, num_mini_batches, max_grad_norm
         history = actor.adaptation.history_length * actor.adaptation.width
-        factors = actor.env_encoder.net[0].in_features
         self.histories = torch.zeros(num_steps, num_envs, history, device=device)
-        self.factors = torch.zeros(num_steps, num_envs, factors, device=device)
+        self.factors = torch.zeros(num_steps, num_envs, actor.env_encoder.num_factors, device=device)
         self.step = 0
 
     def act(self, obs: TensorDict) -> torch.Tensor:
