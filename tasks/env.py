@@ -633,8 +633,7 @@ class LocomotionEnv:
         new, old = self._history[self._obs_slot], self._history[self._obs_slot ^ 1]
         row = wp.to_torch(self._obs[self._obs_slot])[:, None, : self.history_width]
         torch.cat([old[:, 1:], row], dim=1, out=new)
-        fresh = self._done_mask_t[:, None, None]
-        new.copy_(torch.where(fresh, row.expand_as(new), new))
+        torch.where(self._done_mask_t[:, None, None], row, new, out=new)  # in place: no (N, H, D) temporary
 
     def _setup_physics_graph(self) -> None:
         self._graph = None
