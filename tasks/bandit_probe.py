@@ -10,7 +10,8 @@ fraction), which for a PopSAN grows as it learns (docs/benchmarks.md, 2026-12-14
 `surrogate_half_width=` sets the PopSAN's rectangular surrogate window, `first_layer_lr_scale=` steps the
 encoder and the first synapse (the MLP: its first layer) at that fraction of the rate, `schedule=adaptive
 desired_kl=<kl>` is rsl-rl's KL-adaptive rate (legged_gym's, at its 0.01 by default), `pop_dim=` the PopSAN's
-neurons per observation and per action (encoder and decoder populations, 10 by default).
+neurons per observation and per action (encoder and decoder populations, 10 by default), `timesteps=` its
+simulation steps per action (5 by default: the decoder's rates come in steps of 1/5).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from .policy_shift import policy_shift
 OBS_DIM, ACT_DIM, STEPS = 48, 12, 24
 DEFAULTS = {"actor": "popsan", "iterations": 50, "num_envs": 512, "kl_coef": 0.0, "learning_rate": 3e-4,
             "init_std": 1.0, "hidden": "512,256,128", "sigma": 0.25, "seed": 0, "surrogate_half_width": 0.5,
-            "first_layer_lr_scale": 1.0, "schedule": "fixed", "desired_kl": 0.01, "pop_dim": 10}
+            "first_layer_lr_scale": 1.0, "schedule": "fixed", "desired_kl": 0.01, "pop_dim": 10, "timesteps": 5}
 
 
 class _BanditEnv:
@@ -57,6 +58,7 @@ def _algorithm(opts: dict, num_envs: int) -> PPO:
     if opts["actor"] == "popsan":
         actor = {"class_name": "warp_snn.rsl_rl_actor:PopSANActorModel", "hidden_dims": hidden,
                  "surrogate_half_width": float(opts["surrogate_half_width"]), "pop_dim": int(opts["pop_dim"]),
+                 "timesteps": int(opts["timesteps"]),
                  "distribution_cfg": gaussian}
     else:
         actor = {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu", "distribution_cfg": gaussian}

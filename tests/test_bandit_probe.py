@@ -45,6 +45,13 @@ def test_first_layer_lr_scale_splits_the_optimizer(actor):
         assert alg.actor.popsan.lif.surrogate_half_width == 0.8
 
 
+def test_pop_dim_and_timesteps_reach_the_popsan():
+    opts = {**bandit_probe.DEFAULTS, "hidden": "8,8", "pop_dim": "3", "timesteps": "2"}
+    popsan = bandit_probe._algorithm(opts, 4).actor.popsan
+    assert popsan.timesteps == 2 and tuple(popsan.decoder_weight.shape) == (bandit_probe.ACT_DIM, 3)
+    assert popsan.synapses[0].in_features == bandit_probe.OBS_DIM * 3
+
+
 def test_the_adaptive_schedule_moves_the_rate_and_the_fixed_one_does_not(capsys):
     rates = {}
     for schedule in ("fixed", "adaptive"):
