@@ -94,6 +94,7 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
     if train.save_interval < 1:
         raise ConfigError(f"save_interval must be >= 1, got {train.save_interval}")
     _check_rma(train)
+    _check_kickstart(train)
     if train.policy.surrogate_half_width <= 0:
         raise ConfigError(f"policy.surrogate_half_width must be > 0, got {train.policy.surrogate_half_width}")
     if train.device == "auto":
@@ -126,6 +127,21 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
 
 
 RMA_ADOPTED = ("task", "actor", "timesteps", "stages", "final_timesteps", "policy")
+
+
+def _check_kickstart(train: TrainCfg) -> None:
+    k = train.kickstart
+    if k.teacher is None:
+        return
+    if not os.path.exists(k.teacher):
+        raise ConfigError(f"kickstart.teacher: {k.teacher!r} does not exist (a run directory or a model_<iteration>.pt file)")
+    if k.coef < 0 or k.decay_iterations < 1:
+        raise ConfigError(f"kickstart.coef must be >= 0 and kickstart.decay_iterations >= 1, got {k.coef}, "
+                          f"{k.decay_iterations}")
+    for clash, what in ((train.teacher is not None, "teacher= (distillation)"), (train.rma.phase != "off", "rma"),
+                        (train.stages > 1 and train.aux_heads, "auxiliary heads (stages > 1)")):
+        if clash:
+            raise ConfigError(f"kickstart.teacher= is PPO with a teacher's pull; it does not combine with {what}")
 
 
 def _check_rma(train: TrainCfg) -> None:

@@ -64,6 +64,20 @@ class DistillCfg:
 
 
 @dataclass
+class KickstartCfg:
+    """PPO pulled toward a teacher's actions (tasks/kickstart.py): the policy loss gains weight x the mean squared
+    difference of the actor's mean and `teacher`'s action on each minibatch, the weight falling linearly from
+    `coef` at iteration 0 to 0 at `decay_iterations` (plain PPO after)."""
+
+    teacher: str | None = None  # a trained run (dir or checkpoint) of the same set-up; None: off
+    coef: float = 1.0
+    decay_iterations: int = 300
+
+    def weight(self, iteration: int) -> float:
+        return self.coef * max(0.0, 1.0 - iteration / self.decay_iterations)
+
+
+@dataclass
 class RMACfg:
     """Rapid Motor Adaptation (tasks/rma.py), the paper's A1 set-up. `phase=base`: the actor acts on its
     observations plus a latent of the env factors (friction, added base mass, motor strengths, all randomised
@@ -151,6 +165,7 @@ class TrainCfg:
     # small against how far a PPO update moves a spiking actor's mean: docs/benchmarks.md, 2026-12-14 night)
     init_std: float | None = None
     distill: DistillCfg = field(default_factory=DistillCfg)
+    kickstart: KickstartCfg = field(default_factory=KickstartCfg)
     rma: RMACfg = field(default_factory=RMACfg)
     ppo: PPOCfg = field(default_factory=PPOCfg)
     policy: PolicyCfg = field(default_factory=PolicyCfg)

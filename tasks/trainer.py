@@ -20,7 +20,7 @@ import time
 import torch
 from rsl_rl.algorithms import PPO
 
-from . import checkpoint, distillation, rma
+from . import checkpoint, distillation, kickstart, rma
 from .cli import ConfigError
 from .policy_shift import rollout_shift
 from .train_cfg import TrainCfg, stage_timesteps
@@ -62,7 +62,9 @@ def rsl_rl_config(train: TrainCfg) -> dict:
                      latent_source="history" if r.phase == "adapt" else "env_factors")
     ppo = dataclasses.asdict(train.ppo)
     steps = ppo.pop("num_steps_per_env")
-    if algorithm["class_name"] == "PPO":  # rsl-rl's own PPO unless the KL penalty is asked for
+    if train.kickstart.teacher is not None:  # PPO with a teacher's pull (tasks/kickstart.py), any kl_coef
+        algorithm = {"class_name": kickstart.ALGORITHM, "kickstart_coef": train.kickstart.coef}
+    elif algorithm["class_name"] == "PPO":  # rsl-rl's own PPO unless the KL penalty is asked for
         if ppo["kl_coef"] != 0.0:
             algorithm = {"class_name": KL_PENALTY_PPO}
         else:
@@ -201,6 +203,10 @@ class Trainer:
                 raise ConfigError(f"rma.base: {exc}") from None
         else:
             self.alg: PPO = PPO.construct_algorithm(obs, env, self.rsl_cfg, self.device)
+        self.kickstart_teacher = None
+        if train.kickstart.teacher is not None:
+            self.kickstart_teacher = kickstart.teacher_source(train, task_cfg, env.num_actions, resume_payload)
+            self.alg.set_teacher(kickstart.build_teacher(env, self.kickstart_teacher))
         self.iteration = 0
         if resume_payload is not None:
             if self.teacher is not None:
@@ -283,6 +289,8 @@ class Trainer:
 
     def save(self) -> str:
         payload = self.alg.save() if self.teacher is None else distillation.save_payload(self.alg, self.teacher)
+        if self.kickstart_teacher is not None:
+            payload["kickstart_teacher"] = kickstart.saved_teacher(self.kickstart_teacher)
         payload["iter"] = self.iteration
         payload["config"] = self.config_dict()
         payload["infos"] = {"obs_dim": self.actor.obs_dim, "num_actions": self.env.num_actions}
@@ -324,6 +332,8 @@ class Trainer:
                 self.alg.compute_returns(obs)
             self._sync()
             t1 = time.perf_counter()
+            if self.kickstart_teacher is not None:
+                self.alg.kickstart_weight = self.train.kickstart.weight(self.iteration)
             losses = self.alg.update()
             self._sync()
             t2 = time.perf_counter()
@@ -354,6 +364,8 @@ class Trainer:
         fps = steps * self.env.num_envs / (collect + learn)
         scalars.update({f"Loss/{k}": float(v) for k, v in losses.items()})
         scalars["Loss/learning_rate"] = float(self.alg.learning_rate)
+        if self.kickstart_teacher is not None:
+            scalars["Loss/kickstart_weight"] = float(self.alg.kickstart_weight)
         if not self.adapting:  # phase 2 acts deterministically
             scalars["Policy/mean_std"] = float(self.actor.output_std.detach().mean())
         # how far the whole update moved the rollout's policy (after it, on SHIFT_ENVS envs' samples)
@@ -380,7 +392,8 @@ class Trainer:
         parts = [f"it {self.iteration}/{total} [{bar}]", f"{fps / 1e3:.1f}k steps/s"]
         for key, label in (("Train/mean_reward", "reward"), ("Train/mean_episode_length", "ep len"),
                            ("Episode_Reward/tracking_lin_vel", "lin vel"), ("Curriculum/terrain_level", "level"),
-                           ("Loss/behavior", "bc loss"), ("Loss/adaptation_r2", "latent R2")):
+                           ("Loss/behavior", "bc loss"), ("Loss/kickstart_mse", "teacher mse"),
+                           ("Loss/adaptation_r2", "latent R2")):
             value = scalars.get(key)
             if value is not None and math.isfinite(value):
                 parts.append(f"{label} {value:.3g}")

@@ -40,7 +40,8 @@ R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so
 # strengths; 2026-12-15, replacing kl_coef 0.3, since on the bandit no penalty changed the ratio of learning to
 # jitter). The rough runs (1500
 # iterations each: Cassie, ANYmal-C, the A1-rough MLP) need a lease of their own, with their checkpoints kept.
-# RUNS_OVERRIDE (same format) replaces the list for one call.
+# RUNS_OVERRIDE (same format) replaces the list for one call. `init=@<name>` in a run's arguments starts it
+# once the run <name> above it has ended (e.g. a PPO fine-tune of a distillation), from that run's folder.
 RUNS="a1_flat_mlp|a1_flat|actor=mlp max_iterations=500
 a1_flat_popsan_h256|a1_flat|actor=popsan max_iterations=500 policy.actor_hidden_dims=[256,256,256]
 a1_flat_popsan_kl1|a1_flat|actor=popsan max_iterations=500 ppo.kl_coef=1.0
@@ -124,6 +125,7 @@ if [ "$PHASE" = train ] || [ "$PHASE" = all ] || [ "$PHASE" = bwtrain ]; then
     timeout $((TRAIN_S - 20)) python -m pytest -q -p no:cacheprovider tests \
       -k "${TESTS_B_SEL:-heightfield and cuda or never_synchronises}" > $OUT/tests_cuda_b.txt 2>&1 &
   fi
+  T0=$SECONDS
   while IFS='|' read -r name task args; do
     # single-stage PopSAN runs replay their PPO update from CUDA graphs once this machine's tests passed
     [ -f /root/graph_ok ] && [[ "$args" == *popsan* ]] && [[ "$args" != *stages=* ]] && args="$args policy.graph_training=true"
@@ -131,6 +133,15 @@ if [ "$PHASE" = train ] || [ "$PHASE" = all ] || [ "$PHASE" = bwtrain ]; then
     if [ -n "$dir" ]; then what="resume=$dir $(echo $args | grep -o 'max_iterations=[0-9]*')"
     else what="task=$task num_envs=4096 save_interval=25 run_name=$name log_root=$R $args"; fi
     echo "$name: $what"
+    if [[ -z "$dir" && "$what" == *"init=@"* ]]; then
+      # init=@<run>: starts once that run of this list has ended, from its run folder, for the time left
+      dep=$(echo "$what" | grep -o 'init=@[A-Za-z0-9_]*' | cut -d@ -f2)
+      (while ! ls -d $R/$task/*_$dep >/dev/null 2>&1 || pgrep -f "run_name=$dep " >/dev/null; do sleep 5; done
+       what=${what/init=@$dep/init=$(ls -d $R/$task/*_$dep | tail -1)}; left=$((TRAIN_S - SECONDS + T0))
+       echo "$name: after $dep, $left s: $what" >> $OUT/$name.log
+       [ $left -gt 60 ] && OMP_NUM_THREADS=2 timeout -k 30 $left python tools/train.py $what >> $OUT/$name.log 2>&1) &
+      continue
+    fi
     OMP_NUM_THREADS=2 timeout -k 30 $TRAIN_S python tools/train.py $what >> $OUT/$name.log 2>&1 &
   done <<< "$RUNS"
   wait

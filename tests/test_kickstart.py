@@ -1,0 +1,122 @@
+"""kickstart.teacher= (PPO whose policy loss also pulls the actor's mean toward a teacher's actions), CPU."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import pytest
+import torch
+from tool_loader import load_checkpoint as _load
+from tool_loader import load_tool
+from tool_loader import train_run as _run
+
+SMALL = ["task=a1_flat", "num_envs=8", "device=cpu", "ppo.num_steps_per_env=4", "save_interval=1",
+         "policy.critic_hidden_dims=[32,16]"]
+POPSAN = [*SMALL, "actor=popsan", "policy.actor_hidden_dims=[32,16]", "timesteps=3"]
+
+
+@pytest.fixture(scope="module")
+def teacher_dir(tmp_path_factory):
+    return _run(tmp_path_factory.mktemp("ks_teacher"), "teacher",
+                [*SMALL, "actor=mlp", "policy.actor_hidden_dims=[32,16]", "max_iterations=1"])
+
+
+@pytest.fixture(scope="module")
+def kicked_dir(tmp_path_factory, teacher_dir):
+    return _run(tmp_path_factory.mktemp("kicked"), "kicked",
+                [*POPSAN, f"kickstart.teacher={teacher_dir}", "kickstart.decay_iterations=4", "max_iterations=2"])
+
+
+def _trainer(argv):
+    from tasks.cli import parse_train_args
+    from tasks.env import LocomotionEnv
+    from tasks.trainer import Trainer
+
+    train, task = parse_train_args(argv)
+    env = LocomotionEnv(task, device="cpu")
+    return Trainer(train, task, env, None), env
+
+
+def test_the_weight_falls_linearly_to_zero():
+    from tasks.train_cfg import KickstartCfg
+
+    k = KickstartCfg(teacher="x", coef=2.0, decay_iterations=4)
+    assert [k.weight(i) for i in (0, 1, 2, 4, 9)] == [2.0, 1.5, 1.0, 0.0, 0.0]
+
+
+def test_the_policy_loss_is_ppos_plus_the_weighted_action_gap(teacher_dir):
+    trainer, env = _trainer([*POPSAN, f"kickstart.teacher={teacher_dir}", "max_iterations=1"])
+    alg = trainer.alg
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for _ in range(alg.storage.num_transitions_per_env):
+            obs, rewards, dones, extras = env.step(alg.act(obs))
+            alg.process_env_step(obs, rewards, dones, extras)
+        alg.compute_returns(obs)
+    batch = next(alg.storage.mini_batch_generator(1, 1))
+    alg.actor(batch.observations, stochastic_output=True)
+    log_prob = alg.actor.get_output_log_prob(batch.actions)
+    with torch.no_grad():
+        gap = float(((alg.actor.output_distribution_params[0] - alg.teacher(batch.observations)) ** 2).mean())
+    assert gap > 0
+    losses = {}
+    for weight in (0.0, 3.0):
+        alg.kickstart_weight = weight
+        loss, parts = alg.policy_loss(batch, log_prob)
+        losses[weight] = float(loss)
+        assert float(parts["kickstart_mse"]) == pytest.approx(gap, rel=1e-5)
+    assert losses[3.0] - losses[0.0] == pytest.approx(3.0 * gap, rel=1e-4)
+    assert not any(p.requires_grad for p in alg.teacher.parameters())
+
+
+def test_the_pull_brings_the_actors_mean_to_the_teachers(teacher_dir):
+    # PPO's own terms at 0 (no advantage to follow, no entropy bonus): what is left is the teacher's pull
+    trainer, env = _trainer([*SMALL, "actor=mlp", "policy.actor_hidden_dims=[64,32]", f"kickstart.teacher={teacher_dir}",
+                             "kickstart.coef=50", "kickstart.decay_iterations=100", "ppo.entropy_coef=0",
+                             "ppo.schedule=fixed", "ppo.learning_rate=3e-3", "max_iterations=5"])
+    obs = env.get_observations().clone()
+
+    def gap() -> float:
+        with torch.no_grad():
+            return float(((trainer.alg.actor(obs) - trainer.alg.teacher(obs)) ** 2).mean())
+
+    before = gap()
+    trainer.learn()
+    assert gap() < 0.3 * before
+
+
+def test_a_kickstarted_run_keeps_its_teacher_and_resumes_without_its_file(teacher_dir, kicked_dir, tmp_path):
+    teacher = _load(os.path.join(teacher_dir, "model_1.pt"))
+    payload = _load(os.path.join(kicked_dir, "model_2.pt"))
+    assert payload["config"]["train"]["kickstart"]["teacher"] == teacher_dir
+    assert "mlp.encoder_mean" in payload["actor_state_dict"]  # the actor is the PopSAN, as for plain PPO
+    for key, value in teacher["actor_state_dict"].items():
+        assert torch.equal(payload["kickstart_teacher"]["actor_state_dict"][key], value)
+    copy = str(tmp_path / "kicked")
+    shutil.copytree(kicked_dir, copy)
+    moved = str(tmp_path / "teacher_gone")
+    shutil.move(teacher_dir, moved)
+    try:
+        assert load_tool("train").main([f"resume={copy}", "max_iterations=3"]) == 0
+    finally:
+        shutil.move(moved, teacher_dir)
+    after = _load(os.path.join(copy, "model_3.pt"))
+    assert after["iter"] == 3 and "kickstart_teacher" in after
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["kickstart.teacher=/no/such/run"], "kickstart.teacher: '/no/such/run' does not exist"),
+    (["kickstart.decay_iterations=0"], "decay_iterations >= 1"),
+    (["kickstart.coef=-1"], "kickstart.coef must be >= 0"),
+    (["teacher={t}"], "does not combine with teacher="),
+    (["rma.phase=base"], "does not combine with rma"),
+])
+def test_bad_kickstart_settings_are_refused(teacher_dir, extra, message):
+    from tasks.cli import ConfigError, parse_train_args
+
+    argv = [*POPSAN, *[e.format(t=teacher_dir) for e in extra]]
+    if not any(a.startswith("kickstart.teacher=") for a in argv):
+        argv.append(f"kickstart.teacher={teacher_dir}")
+    with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        parse_train_args(argv)
