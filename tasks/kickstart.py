@@ -17,7 +17,7 @@ import torch
 
 from warp_snn.ppo_loop import SurrogatePPO
 
-from .cli import ConfigError
+from .cli import ConfigError, resume_configs
 from .distillation import load_teacher
 
 ALGORITHM = "tasks.kickstart:KickstartPPO"
@@ -54,8 +54,6 @@ class KickstartPPO(SurrogatePPO):
 def teacher_source(train, task_cfg, num_actions: int, resume_payload: dict | None) -> dict:
     """The teacher (path, config, train cfg, actor weights): from a resumed checkpoint, else its file."""
     if resume_payload is not None and "kickstart_teacher" in resume_payload:
-        from .cli import resume_configs  # noqa: PLC0415
-
         saved = resume_payload["kickstart_teacher"]
         return {**saved, "train": resume_configs(saved["config"], [])[0]}
     teacher = load_teacher(train.kickstart.teacher, task_cfg, num_actions)
