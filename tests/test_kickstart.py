@@ -64,7 +64,7 @@ def test_the_policy_loss_is_ppos_plus_the_weighted_action_gap(teacher_dir):
     for weight in (0.0, 3.0):
         alg.kickstart_weight = weight
         loss, parts = alg.policy_loss(batch, log_prob)
-        losses[weight] = float(loss)
+        losses[weight] = float(loss.detach())
         assert float(parts["kickstart_mse"]) == pytest.approx(gap, rel=1e-5)
     assert losses[3.0] - losses[0.0] == pytest.approx(3.0 * gap, rel=1e-4)
     assert not any(p.requires_grad for p in alg.teacher.parameters())
