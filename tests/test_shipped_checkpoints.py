@@ -1,0 +1,37 @@
+"""The policies shipped in checkpoints/ (stripped: weights, config, no optimizer) still load and walk in this
+code's env: a change to the observations, the control or the robot model that a trained policy cannot follow
+shows here first, CPU.
+
+- `a1_flat_mlp_h200_392.pt`: the A1-flat MLP trained on an H200 (docs/benchmarks.md, 2026-12-15 night), the
+  teacher for `teacher=` and `kickstart.teacher=`;
+- `a1_flat_popsan_cpu_kickstart_150.pt`: a spiking A1-flat policy (PopSAN (512, 256, 128), T = 5) distilled from
+  that MLP for 250 iterations and then trained 150 PPO iterations with the teacher's pull (`init=`,
+  `kickstart.coef=5 kickstart.decay_iterations=1000`), all on 64 CPU envs (docs/benchmarks.md, 2026-12-15 early
+  morning)."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+SHIPPED = os.path.join(os.path.dirname(__file__), "..", "checkpoints")
+POLICIES = {"a1_flat_mlp_h200_392.pt": ("mlp", 392), "a1_flat_popsan_cpu_kickstart_150.pt": ("popsan", 150)}
+
+
+@pytest.mark.parametrize("command", [[0.8, 0.0, 0.0], [0.0, 0.5, 0.0]])
+@pytest.mark.parametrize("name", sorted(POLICIES))
+def test_the_shipped_policies_walk(name, command):
+    from tasks import checkpoint
+    from tasks.cli import resume_configs
+    from tasks.command_sweep import command_response
+
+    _, payload = checkpoint.load_resume(os.path.join(SHIPPED, name))
+    assert "optimizer_state_dict" not in payload  # stripped: a policy, not a run to resume
+    train, task = resume_configs(payload["config"], [])
+    assert (train.task, train.actor, payload["iter"]) == ("a1_flat", *POLICIES[name])
+    (row,) = command_response(train, task, payload["actor_state_dict"], [command], num_envs=2, steps=100,
+                              settle_steps=50, device="cpu")
+    assert row.resets == 0
+    assert row.tracking_lin_vel > 0.9  # measured 0.97-0.99 over 100 steps after 50 (2026-12-15)
+    assert abs(row.vx - command[0]) < 0.15 and abs(row.vy - command[1]) < 0.15
