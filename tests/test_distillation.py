@@ -3,23 +3,20 @@
 from __future__ import annotations
 
 import os
-import shutil
 
 import pytest
 import torch
+from tool_loader import SMALL_A1_FLAT, SMALL_POPSAN, load_tool, resume_without_teacher, small_mlp_teacher
 from tool_loader import load_checkpoint as _load
-from tool_loader import load_tool
 from tool_loader import train_run as _run
 
-SMALL = ["task=a1_flat", "num_envs=8", "device=cpu", "ppo.num_steps_per_env=4", "save_interval=1",
-         "policy.critic_hidden_dims=[32,16]"]
-STUDENT = [*SMALL, "actor=popsan", "policy.actor_hidden_dims=[32,16]", "timesteps=3"]
+SMALL = SMALL_A1_FLAT
+STUDENT = SMALL_POPSAN
 
 
 @pytest.fixture(scope="module")
 def teacher_dir(tmp_path_factory):
-    return _run(tmp_path_factory.mktemp("teacher"), "teacher",
-                [*SMALL, "actor=mlp", "policy.actor_hidden_dims=[32,16]", "max_iterations=1"])
+    return small_mlp_teacher(tmp_path_factory.mktemp("teacher"))
 
 
 @pytest.fixture(scope="module")
@@ -64,14 +61,7 @@ def test_distillation_brings_the_students_actions_to_the_teachers(teacher_dir, t
 
 
 def test_a_distillation_resumes_without_the_teachers_file(teacher_dir, student_dir, tmp_path):
-    copy = str(tmp_path / "student")
-    shutil.copytree(student_dir, copy)
-    moved = str(tmp_path / "teacher_gone")
-    shutil.move(teacher_dir, moved)
-    try:
-        assert load_tool("train").main([f"resume={copy}", "max_iterations=3"]) == 0
-    finally:
-        shutil.move(moved, teacher_dir)
+    copy = resume_without_teacher(student_dir, teacher_dir, tmp_path, 3)
     before, after = _load(os.path.join(copy, "model_2.pt")), _load(os.path.join(copy, "model_3.pt"))
     assert after["iter"] == 3
     assert any(not torch.equal(before["actor_state_dict"][k], after["actor_state_dict"][k])

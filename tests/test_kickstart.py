@@ -3,29 +3,22 @@
 from __future__ import annotations
 
 import os
-import shutil
 
 import pytest
 import torch
+from tool_loader import SMALL_A1_FLAT, SMALL_POPSAN, resume_without_teacher, small_mlp_teacher
 from tool_loader import load_checkpoint as _load
-from tool_loader import load_tool
 from tool_loader import train_run as _run
-
-SMALL = ["task=a1_flat", "num_envs=8", "device=cpu", "ppo.num_steps_per_env=4", "save_interval=1",
-         "policy.critic_hidden_dims=[32,16]"]
-POPSAN = [*SMALL, "actor=popsan", "policy.actor_hidden_dims=[32,16]", "timesteps=3"]
-
 
 @pytest.fixture(scope="module")
 def teacher_dir(tmp_path_factory):
-    return _run(tmp_path_factory.mktemp("ks_teacher"), "teacher",
-                [*SMALL, "actor=mlp", "policy.actor_hidden_dims=[32,16]", "max_iterations=1"])
+    return small_mlp_teacher(tmp_path_factory.mktemp("ks_teacher"))
 
 
 @pytest.fixture(scope="module")
 def kicked_dir(tmp_path_factory, teacher_dir):
     return _run(tmp_path_factory.mktemp("kicked"), "kicked",
-                [*POPSAN, f"kickstart.teacher={teacher_dir}", "kickstart.decay_iterations=4", "max_iterations=2"])
+                [*SMALL_POPSAN, f"kickstart.teacher={teacher_dir}", "kickstart.decay_iterations=4", "max_iterations=2"])
 
 
 def _trainer(argv):
@@ -46,7 +39,7 @@ def test_the_weight_falls_linearly_to_zero():
 
 
 def test_the_policy_loss_is_ppos_plus_the_weighted_action_gap(teacher_dir):
-    trainer, env = _trainer([*POPSAN, f"kickstart.teacher={teacher_dir}", "max_iterations=1"])
+    trainer, env = _trainer([*SMALL_POPSAN, f"kickstart.teacher={teacher_dir}", "max_iterations=1"])
     alg = trainer.alg
     obs = env.get_observations()
     with torch.inference_mode():
@@ -72,7 +65,7 @@ def test_the_policy_loss_is_ppos_plus_the_weighted_action_gap(teacher_dir):
 
 def test_the_pull_brings_the_actors_mean_to_the_teachers(teacher_dir):
     # PPO's own terms at 0 (no advantage to follow, no entropy bonus): what is left is the teacher's pull
-    trainer, env = _trainer([*SMALL, "actor=mlp", "policy.actor_hidden_dims=[64,32]", f"kickstart.teacher={teacher_dir}",
+    trainer, env = _trainer([*SMALL_A1_FLAT, "actor=mlp", "policy.actor_hidden_dims=[64,32]", f"kickstart.teacher={teacher_dir}",
                              "kickstart.coef=50", "kickstart.decay_iterations=100", "ppo.entropy_coef=0",
                              "ppo.schedule=fixed", "ppo.learning_rate=3e-3", "max_iterations=5"])
     obs = env.get_observations().clone()
@@ -93,14 +86,7 @@ def test_a_kickstarted_run_keeps_its_teacher_and_resumes_without_its_file(teache
     assert "mlp.encoder_mean" in payload["actor_state_dict"]  # the actor is the PopSAN, as for plain PPO
     for key, value in teacher["actor_state_dict"].items():
         assert torch.equal(payload["kickstart_teacher"]["actor_state_dict"][key], value)
-    copy = str(tmp_path / "kicked")
-    shutil.copytree(kicked_dir, copy)
-    moved = str(tmp_path / "teacher_gone")
-    shutil.move(teacher_dir, moved)
-    try:
-        assert load_tool("train").main([f"resume={copy}", "max_iterations=3"]) == 0
-    finally:
-        shutil.move(moved, teacher_dir)
+    copy = resume_without_teacher(kicked_dir, teacher_dir, tmp_path, 3)
     after = _load(os.path.join(copy, "model_3.pt"))
     assert after["iter"] == 3 and "kickstart_teacher" in after
 
@@ -115,7 +101,7 @@ def test_a_kickstarted_run_keeps_its_teacher_and_resumes_without_its_file(teache
 def test_bad_kickstart_settings_are_refused(teacher_dir, extra, message):
     from tasks.cli import ConfigError, parse_train_args
 
-    argv = [*POPSAN, *[e.format(t=teacher_dir) for e in extra]]
+    argv = [*SMALL_POPSAN, *[e.format(t=teacher_dir) for e in extra]]
     if not any(a.startswith("kickstart.teacher=") for a in argv):
         argv.append(f"kickstart.teacher={teacher_dir}")
     with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):

@@ -26,6 +26,34 @@ def train_run(root, name: str, argv: list[str], task: str = "a1_flat") -> str:
     return found
 
 
+# a few-second A1-flat training on the CPU, and its PopSAN variant (the distillation and kickstart tests)
+SMALL_A1_FLAT = ["task=a1_flat", "num_envs=8", "device=cpu", "ppo.num_steps_per_env=4", "save_interval=1",
+                 "policy.critic_hidden_dims=[32,16]"]
+SMALL_POPSAN = [*SMALL_A1_FLAT, "actor=popsan", "policy.actor_hidden_dims=[32,16]", "timesteps=3"]
+
+
+def small_mlp_teacher(root) -> str:
+    """A one-iteration A1-flat MLP run under `root` (a teacher for the distillation and kickstart tests)."""
+    return train_run(root, "teacher", [*SMALL_A1_FLAT, "actor=mlp", "policy.actor_hidden_dims=[32,16]",
+                                       "max_iterations=1"])
+
+
+def resume_without_teacher(run_dir: str, teacher_dir: str, tmp_path, iterations: int) -> str:
+    """`train.py resume=` on a copy of `run_dir` to `iterations` while the teacher's run is moved away (put
+    back after); returns the copy's directory."""
+    import shutil  # noqa: PLC0415
+
+    copy = os.path.join(str(tmp_path), os.path.basename(run_dir))
+    shutil.copytree(run_dir, copy)
+    moved = os.path.join(str(tmp_path), "teacher_gone")
+    shutil.move(teacher_dir, moved)
+    try:
+        assert load_tool("train").main([f"resume={copy}", f"max_iterations={iterations}"]) == 0
+    finally:
+        shutil.move(moved, teacher_dir)
+    return copy
+
+
 def load_checkpoint(path: str) -> dict:
     import torch  # noqa: PLC0415
 
