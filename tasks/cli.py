@@ -83,8 +83,8 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
         raise ConfigError(f"stages and final_timesteps must be >= 1, got {train.stages}, {train.final_timesteps}")
     if train.stages > 1 and train.actor != "popsan":
         raise ConfigError("stages > 1 needs actor=popsan")
-    for key in ("teacher", "init"):
-        source = getattr(train, key)
+    sources = (("teacher", train.teacher), ("init", train.init), ("kickstart.teacher", train.kickstart.teacher))
+    for key, source in sources:
         if source is not None and not os.path.exists(source):
             raise ConfigError(f"{key}: {source!r} does not exist (a run directory or a model_<iteration>.pt file)")
     if train.init_std is not None and (train.init is None or train.init_std <= 0):
@@ -133,8 +133,6 @@ def _check_kickstart(train: TrainCfg) -> None:
     k = train.kickstart
     if k.teacher is None:
         return
-    if not os.path.exists(k.teacher):
-        raise ConfigError(f"kickstart.teacher: {k.teacher!r} does not exist (a run directory or a model_<iteration>.pt file)")
     if k.coef < 0 or k.decay_iterations < 1:
         raise ConfigError(f"kickstart.coef must be >= 0 and kickstart.decay_iterations >= 1, got {k.coef}, "
                           f"{k.decay_iterations}")

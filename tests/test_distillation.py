@@ -6,7 +6,7 @@ import os
 
 import pytest
 import torch
-from tool_loader import SMALL_A1_FLAT, SMALL_POPSAN, load_tool, resume_without_teacher, small_mlp_teacher
+from tool_loader import SMALL_A1_FLAT, SMALL_POPSAN, cpu_trainer, load_tool, resume_without_teacher, small_mlp_teacher
 from tool_loader import load_checkpoint as _load
 from tool_loader import train_run as _run
 
@@ -41,14 +41,8 @@ def test_a_distillation_checkpoint_is_a_training_checkpoint_of_the_student(teach
 
 
 def test_distillation_brings_the_students_actions_to_the_teachers(teacher_dir, tmp_path):
-    from tasks.cli import parse_train_args
-    from tasks.env import LocomotionEnv
-    from tasks.trainer import Trainer
-
-    train, task = parse_train_args([*SMALL, "actor=mlp", "policy.actor_hidden_dims=[64,32]", f"teacher={teacher_dir}",
-                                    "distill.learning_rate=3e-3", "max_iterations=6"])
-    env = LocomotionEnv(task, device="cpu")
-    trainer = Trainer(train, task, env, None)
+    trainer, env = cpu_trainer([*SMALL, "actor=mlp", "policy.actor_hidden_dims=[64,32]", f"teacher={teacher_dir}",
+                                "distill.learning_rate=3e-3", "max_iterations=6"])
     obs = env.get_observations().clone()
 
     def gap() -> float:
@@ -71,13 +65,8 @@ def test_a_distillation_resumes_without_the_teachers_file(teacher_dir, student_d
 
 
 def test_init_starts_ppo_from_the_distilled_actor_and_critic(student_dir):
-    from tasks.cli import parse_train_args
-    from tasks.env import LocomotionEnv
-    from tasks.trainer import Trainer
-
     source = _load(os.path.join(student_dir, "model_2.pt"))
-    train, task = parse_train_args([*STUDENT, f"init={student_dir}", "max_iterations=1"])
-    trainer = Trainer(train, task, LocomotionEnv(task, device="cpu"), None)
+    trainer, _ = cpu_trainer([*STUDENT, f"init={student_dir}", "max_iterations=1"])
     assert trainer.iteration == 0 and trainer.teacher is None
     for name, state in (("actor", trainer.alg.actor.state_dict()), ("critic", trainer.alg.critic.state_dict())):
         for key, value in source[f"{name}_state_dict"].items():
@@ -85,12 +74,7 @@ def test_init_starts_ppo_from_the_distilled_actor_and_critic(student_dir):
 
 
 def test_init_std_resets_the_loaded_action_std(student_dir):
-    from tasks.cli import parse_train_args
-    from tasks.env import LocomotionEnv
-    from tasks.trainer import Trainer
-
-    train, task = parse_train_args([*STUDENT, f"init={student_dir}", "init_std=0.7", "max_iterations=1"])
-    trainer = Trainer(train, task, LocomotionEnv(task, device="cpu"), None)
+    trainer, _ = cpu_trainer([*STUDENT, f"init={student_dir}", "init_std=0.7", "max_iterations=1"])
     std = trainer.alg.actor.distribution.std_param
     assert torch.allclose(std, torch.full_like(std, 0.7))
     source = _load(os.path.join(student_dir, "model_2.pt"))["actor_state_dict"]

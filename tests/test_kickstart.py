@@ -6,7 +6,7 @@ import os
 
 import pytest
 import torch
-from tool_loader import SMALL_A1_FLAT, SMALL_POPSAN, resume_without_teacher, small_mlp_teacher
+from tool_loader import SMALL_A1_FLAT, SMALL_POPSAN, cpu_trainer, resume_without_teacher, small_mlp_teacher
 from tool_loader import load_checkpoint as _load
 from tool_loader import train_run as _run
 
@@ -21,16 +21,6 @@ def kicked_dir(tmp_path_factory, teacher_dir):
                 [*SMALL_POPSAN, f"kickstart.teacher={teacher_dir}", "kickstart.decay_iterations=4", "max_iterations=2"])
 
 
-def _trainer(argv):
-    from tasks.cli import parse_train_args
-    from tasks.env import LocomotionEnv
-    from tasks.trainer import Trainer
-
-    train, task = parse_train_args(argv)
-    env = LocomotionEnv(task, device="cpu")
-    return Trainer(train, task, env, None), env
-
-
 def test_the_weight_falls_linearly_to_zero():
     from tasks.train_cfg import KickstartCfg
 
@@ -39,7 +29,7 @@ def test_the_weight_falls_linearly_to_zero():
 
 
 def test_the_policy_loss_is_ppos_plus_the_weighted_action_gap(teacher_dir):
-    trainer, env = _trainer([*SMALL_POPSAN, f"kickstart.teacher={teacher_dir}", "max_iterations=1"])
+    trainer, env = cpu_trainer([*SMALL_POPSAN, f"kickstart.teacher={teacher_dir}", "max_iterations=1"])
     alg = trainer.alg
     obs = env.get_observations()
     with torch.inference_mode():
@@ -64,10 +54,11 @@ def test_the_policy_loss_is_ppos_plus_the_weighted_action_gap(teacher_dir):
 
 
 def test_the_pull_brings_the_actors_mean_to_the_teachers(teacher_dir):
-    # PPO's own terms at 0 (no advantage to follow, no entropy bonus): what is left is the teacher's pull
-    trainer, env = _trainer([*SMALL_A1_FLAT, "actor=mlp", "policy.actor_hidden_dims=[64,32]", f"kickstart.teacher={teacher_dir}",
-                             "kickstart.coef=50", "kickstart.decay_iterations=100", "ppo.entropy_coef=0",
-                             "ppo.schedule=fixed", "ppo.learning_rate=3e-3", "max_iterations=5"])
+    # a pull of 50 against PPO's own terms (no entropy bonus): the actor's mean goes where the teacher's is
+    trainer, env = cpu_trainer([*SMALL_A1_FLAT, "actor=mlp", "policy.actor_hidden_dims=[64,32]",
+                                f"kickstart.teacher={teacher_dir}", "kickstart.coef=50",
+                                "kickstart.decay_iterations=100", "ppo.entropy_coef=0", "ppo.schedule=fixed",
+                                "ppo.learning_rate=3e-3", "max_iterations=5"])
     obs = env.get_observations().clone()
 
     def gap() -> float:

@@ -9,7 +9,7 @@ import torch
 import warp as wp
 from tensordict import TensorDict
 from tool_loader import load_checkpoint as _load
-from tool_loader import load_tool
+from tool_loader import cpu_trainer, load_tool
 from tool_loader import train_run as _run
 
 SMALL = ["task=a1_flat", "num_envs=8", "device=cpu", "ppo.num_steps_per_env=4", "save_interval=1",
@@ -137,15 +137,9 @@ def test_a_base_run_then_an_adaptation_run(base_dir, adapt_dir):
 
 
 def test_adaptation_learns_the_latent(base_dir, tmp_path):
-    from tasks.cli import parse_train_args
-    from tasks.env import LocomotionEnv
-    from tasks.trainer import Trainer
-
-    train, task = parse_train_args(["num_envs=8", "device=cpu", "rma.phase=adapt", f"rma.base={base_dir}",
-                                    "rma.history_length=10", "rma.learning_rate=3e-3", "rma.num_learning_epochs=5",
-                                    "ppo.num_steps_per_env=8", "max_iterations=6"])
-    env = LocomotionEnv(task, device="cpu")
-    trainer = Trainer(train, task, env, None)
+    trainer, env = cpu_trainer(["num_envs=8", "device=cpu", "rma.phase=adapt", f"rma.base={base_dir}",
+                                "rma.history_length=10", "rma.learning_rate=3e-3", "rma.num_learning_epochs=5",
+                                "ppo.num_steps_per_env=8", "max_iterations=6"])
     actor = trainer.alg.actor
 
     def gap() -> float:

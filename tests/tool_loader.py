@@ -38,6 +38,17 @@ def small_mlp_teacher(root) -> str:
                                        "max_iterations=1"])
 
 
+def cpu_trainer(argv: list[str]):
+    """(Trainer, env) for `train.py` arguments `argv`, on the CPU, logging nowhere: a test steps it itself."""
+    from tasks.cli import parse_train_args  # noqa: PLC0415
+    from tasks.env import LocomotionEnv  # noqa: PLC0415
+    from tasks.trainer import Trainer  # noqa: PLC0415
+
+    train, task = parse_train_args(argv)
+    env = LocomotionEnv(task, device="cpu")
+    return Trainer(train, task, env, None), env
+
+
 def resume_without_teacher(run_dir: str, teacher_dir: str, tmp_path, iterations: int) -> str:
     """`train.py resume=` on a copy of `run_dir` to `iterations` while the teacher's run is moved away (put
     back after); returns the copy's directory."""
