@@ -1,8 +1,9 @@
 """PPO pulled toward a teacher's actions ("kickstarting", Schmitt et al. 2018, arXiv 1803.03835):
 `tools/train.py actor=popsan kickstart.teacher=<run or checkpoint> [init=<distilled run>]`.
 
-Why: distillation (`teacher=`, tasks/distillation.py) gives a PopSAN that walks, but PPO from it unlearned the
-walk within 60 iterations on the CPU (docs/benchmarks.md, 2026-12-14 night): the spiking actor's mean jumps
+Why: distillation (`teacher=`, tasks/distillation.py) gives a PopSAN that walks, but under PPO from it the walk
+wanders on the CPU (docs/benchmarks.md, 2026-12-14 night and 2026-12-15 morning: half the forward speed gone at
+iteration 60, back at 100, single commands dropping out between checkpoints): the spiking actor's mean jumps
 under PPO's steps and nothing pulls it back. Here the PPO policy loss gains
 weight x mean((student mean - teacher action)^2) on every minibatch, the teacher (any trained actor of the same
 set-up, `distillation.MUST_MATCH`) labelling the minibatch's observations; the weight falls linearly from
