@@ -7,6 +7,9 @@ shows here first, CPU.
 - `a1_flat_popsan_cpu_kickstart_150.pt`: a spiking A1-flat policy (PopSAN (512, 256, 128), T = 5) distilled from
   that MLP for 250 iterations and then trained 150 PPO iterations with the teacher's pull (`init=`,
   `kickstart.coef=5 kickstart.decay_iterations=1000`), all on 64 CPU envs (docs/benchmarks.md, 2026-12-15 early
+  morning);
+- `a1_flat_popsan_h100_distill_ppo_268.pt`: the same PopSAN distilled from that MLP at 4096 envs on an H100 for 60
+  iterations, then trained 268 iterations by plain PPO (`init=`, `init_std=0.6`; docs/benchmarks.md, 2026-12-15
   morning)."""
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ import os
 import pytest
 
 SHIPPED = os.path.join(os.path.dirname(__file__), "..", "checkpoints")
-POLICIES = {"a1_flat_mlp_h200_392.pt": ("mlp", 392), "a1_flat_popsan_cpu_kickstart_150.pt": ("popsan", 150)}
+POLICIES = {"a1_flat_mlp_h200_392.pt": ("mlp", 392), "a1_flat_popsan_cpu_kickstart_150.pt": ("popsan", 150),
+            "a1_flat_popsan_h100_distill_ppo_268.pt": ("popsan", 268)}
 
 
 @pytest.mark.parametrize("command", [[0.8, 0.0, 0.0], [0.0, 0.5, 0.0]])
