@@ -37,5 +37,5 @@ def test_the_shipped_policies_walk(name, command):
     (row,) = command_response(train, task, payload["actor_state_dict"], [command], num_envs=2, steps=100,
                               settle_steps=50, device="cpu")
     assert row.resets == 0
-    assert row.tracking_lin_vel > 0.9  # measured 0.97-0.99 over 100 steps after 50 (2026-12-15)
+    assert row.tracking_lin_vel > 0.9  # measured 0.96-0.99 in the 8-env sweeps of docs/benchmarks.md (2026-12-15)
     assert abs(row.vx - command[0]) < 0.15 and abs(row.vy - command[1]) < 0.15
