@@ -10,7 +10,11 @@ shows here first, CPU.
   morning);
 - `a1_flat_popsan_h100_distill_ppo_268.pt`: the same PopSAN distilled from that MLP at 4096 envs on an H100 for 60
   iterations, then trained 268 iterations by plain PPO (`init=`, `init_std=0.6`; docs/benchmarks.md, 2026-12-15
-  morning)."""
+  morning);
+- `a1_rough_mlp_h100_1500.pt`: the A1-rough MLP trained 1500 iterations on an H100 from terrain level 0
+  (`terrain.max_init_terrain_level=0`; docs/benchmarks.md, 2026-12-15 late morning), mean level 5.2 at the end,
+  the teacher for a rough-terrain PopSAN. It walks backward, sideways and turns, but not straight forward (so
+  the test holds it to what it does)."""
 
 from __future__ import annotations
 
@@ -39,3 +43,20 @@ def test_the_shipped_policies_walk(name, command):
     assert row.resets == 0
     assert row.tracking_lin_vel > 0.9  # measured 0.96-0.99 in the 8-env sweeps of docs/benchmarks.md (2026-12-15)
     assert abs(row.vx - command[0]) < 0.15 and abs(row.vy - command[1]) < 0.15
+
+
+@pytest.mark.parametrize("command", [[-0.8, 0.0, 0.0], [0.0, 0.5, 0.0]])
+def test_the_shipped_rough_policy_walks_a_level_3_tile(command):
+    from tasks import checkpoint
+    from tasks.cli import resume_configs
+    from tasks.command_sweep import command_response
+
+    _, payload = checkpoint.load_resume(os.path.join(SHIPPED, "a1_rough_mlp_h100_1500.pt"))
+    assert "optimizer_state_dict" not in payload
+    train, task = resume_configs(payload["config"], [])
+    assert (train.task, train.actor, payload["iter"]) == ("a1", "mlp", 1500)
+    (row,) = command_response(train, task, payload["actor_state_dict"], [command], num_envs=2, steps=100,
+                              settle_steps=50, device="cpu", terrain_level=3)
+    assert row.resets == 0
+    assert row.tracking_lin_vel > 0.8  # measured 0.92-0.97 in 8-env sweeps on levels 0, 3, 5 (2026-12-15)
+    assert abs(row.vx - command[0]) < 0.2 and abs(row.vy - command[1]) < 0.2

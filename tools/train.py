@@ -31,6 +31,9 @@ def main(argv: list[str]) -> int:
         payload = None
         if train.resume:
             path, payload = checkpoint.load_resume(train.resume, map_location=train.device)
+            if "optimizer_state_dict" not in payload:
+                raise ConfigError(f"resume: {path!r} is a shipped policy (no optimizer state, see "
+                                  f"tools/strip_checkpoint.py); start a new run from its weights with init={path}")
             train, task = resume_configs(payload["config"], argv)
             log_dir = os.path.dirname(os.path.abspath(path))
             print(f"resuming {path} at iteration {payload['iter']} of {train.max_iterations}")

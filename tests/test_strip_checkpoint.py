@@ -1,0 +1,100 @@
+"""tools/strip_checkpoint.py: a real training checkpoint made into a policy to ship (CPU)."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+import torch
+from tool_loader import SMALL_A1_FLAT, load_checkpoint, load_tool, small_mlp_teacher, train_run
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    return small_mlp_teacher(tmp_path_factory.mktemp("strip"))
+
+
+@pytest.fixture(scope="module")
+def stripped(run_dir, tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("shipped") / "policy.pt")
+    assert load_tool("strip_checkpoint").main([f"checkpoint={run_dir}", f"out={out}"]) == 0
+    return out
+
+
+def test_the_stripped_policy_keeps_the_networks_and_drops_the_run(run_dir, stripped):
+    source = load_checkpoint(os.path.join(run_dir, "model_1.pt"))
+    shipped = load_checkpoint(stripped)
+    assert "optimizer_state_dict" in source and "optimizer_state_dict" not in shipped
+    for key in ("actor_state_dict", "critic_state_dict"):
+        assert source[key].keys() == shipped[key].keys()
+        assert all(torch.equal(source[key][k], shipped[key][k]) for k in source[key])
+    assert shipped["iter"] == source["iter"] == 1
+    assert shipped["config"]["task"] == source["config"]["task"]
+    assert shipped["config"]["train"]["log_root"] == "runs"
+    origin = shipped["stripped_from"]
+    assert origin["checkpoint"] == "model_1.pt" and origin["run_name"] == "teacher"
+    assert origin["log_root"] == source["config"]["train"]["log_root"]
+    assert os.path.getsize(stripped) < 0.7 * os.path.getsize(os.path.join(run_dir, "model_1.pt"))
+
+
+def test_init_starts_from_it_and_resume_refuses_it(stripped, tmp_path, capsys):
+    run = train_run(tmp_path, "from_shipped", [*SMALL_A1_FLAT, "actor=mlp", "policy.actor_hidden_dims=[32,16]",
+                                               f"init={stripped}", "max_iterations=1"])
+    assert os.path.isfile(os.path.join(run, "model_1.pt"))
+    capsys.readouterr()
+    assert load_tool("train").main([f"resume={stripped}"]) == 2
+    err = capsys.readouterr().err
+    assert "shipped policy" in err and f"init={stripped}" in err
+
+
+def test_machine_paths_are_cleared_and_recorded():
+    from tasks.strip import strip
+
+    train = {"run_name": "ft", "log_root": "/root/runs", "resume": "/root/runs/a1/x", "init": "/root/runs/a1/y",
+             "init_std": 0.6, "teacher": None, "kickstart": {"teacher": "/root/t.pt", "coef": 5.0}, "task": "a1"}
+    payload = {"actor_state_dict": {}, "critic_state_dict": {}, "optimizer_state_dict": {"x": 1}, "iter": 7,
+               "config": {"train": train, "task": {}}, "infos": {}, "env_state": None,
+               "kickstart_teacher": {"big": 1}}
+    shipped = strip(payload, "/root/runs/a1/x/model_7.pt")
+    t = shipped["config"]["train"]
+    assert (t["resume"], t["init"], t["init_std"], t["teacher"], t["kickstart"]["teacher"]) == (None,) * 5
+    assert t["kickstart"]["coef"] == 5.0 and t["log_root"] == "runs"
+    assert set(shipped) == {"actor_state_dict", "critic_state_dict", "iter", "config", "infos", "env_state",
+                            "stripped_from"}
+    assert shipped["stripped_from"] == {"checkpoint": "model_7.pt", "run_name": "ft", "log_root": "/root/runs",
+                                        "resume": "/root/runs/a1/x", "init": "/root/runs/a1/y", "teacher": None,
+                                        "kickstart.teacher": "/root/t.pt", "init_std": 0.6}
+    assert payload["config"]["train"]["init"] == "/root/runs/a1/y"  # the input is not changed
+
+
+@pytest.mark.parametrize("args, message", [
+    ([], "checkpoint= is required"),
+    (["checkpoint=x.pt"], "out= is required"),
+    (["checkpoint=x.pt", "out=y.pt", "bogus=1"], "unknown key 'bogus'"),
+    (["checkpoint=/nonexistent/model_3.pt", "out=y.pt"], "does not exist"),
+    (["force=maybe", "checkpoint=x.pt", "out=y.pt"], "force must be true or false"),
+])
+def test_bad_arguments_exit_with_a_message(args, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv = args or ["force=false"]
+    assert load_tool("strip_checkpoint").main(argv) == 2
+    assert message in capsys.readouterr().err
+    assert not os.path.exists(tmp_path / "y.pt")
+
+
+def test_an_existing_out_is_kept_unless_forced(run_dir, tmp_path, capsys):
+    out = tmp_path / "policy.pt"
+    out.write_bytes(b"keep me")
+    tool = load_tool("strip_checkpoint")
+    assert tool.main([f"checkpoint={run_dir}", f"out={out}"]) == 2
+    assert "force=true" in capsys.readouterr().err and out.read_bytes() == b"keep me"
+    assert tool.main([f"checkpoint={run_dir}", f"out={out}", "force=true"]) == 0
+    assert load_checkpoint(str(out))["iter"] == 1
+
+
+def test_a_truncated_checkpoint_is_refused_and_nothing_written(run_dir, tmp_path, capsys):
+    data = open(os.path.join(run_dir, "model_1.pt"), "rb").read()
+    bad = tmp_path / "model_1.pt"
+    bad.write_bytes(data[: len(data) // 2])
+    assert load_tool("strip_checkpoint").main([f"checkpoint={bad}", f"out={tmp_path / 'p.pt'}"]) == 2
+    assert "unreadable" in capsys.readouterr().err and not (tmp_path / "p.pt").exists()
