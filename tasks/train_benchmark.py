@@ -120,7 +120,7 @@ def main(argv: list[str]) -> int:
         inference = _actor_inference_time(trainer, steps) * iterations
         per_it = (collect + learn) / iterations
         fps = steps * env.num_envs / per_it
-        results[actor] = per_it
+        results[actor] = (per_it, fps)
         how = "".join(f", {flag}" for flag in ("graph_training", "backward_tf32", "weight_tf32")
                       if actor == "popsan" and getattr(train.policy, flag))
         print(f"# {train.task}, {env.num_envs} envs, actor {actor}, T={train.timesteps}{how}, on {name}: "
@@ -132,6 +132,9 @@ def main(argv: list[str]) -> int:
             _kernel_table(trainer)
         if opts["trace"].lower() == "true":
             _update_trace(trainer)
+    # the summary last, after the kernel tables: a job's output tail keeps every actor's figures
+    for actor, (per_it, fps) in results.items():
+        print(f"# summary {actor}: {per_it * 1e3:.1f} ms per iteration, {fps / 1e3:.1f}k env-steps/s")
     if "popsan" in results and "mlp" in results:
-        print(f"# PopSAN / MLP wall time per iteration: {results['popsan'] / results['mlp']:.2f}")
+        print(f"# PopSAN / MLP wall time per iteration: {results['popsan'][0] / results['mlp'][0]:.2f}")
     return 0
