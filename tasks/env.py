@@ -42,6 +42,7 @@ from . import commands as cmd_mod
 from . import observations as obs_mod
 from . import rewards as rew_mod
 from .config import LocomotionCfg
+from .direction_tracking import direction_tracking
 from .robots import RobotInfo, build_robot
 from .shared_world_solver import SharedWorldSolverMuJoCo
 
@@ -569,6 +570,11 @@ class LocomotionEnv:
         self._reward_weights_host = weights
         self.reward_names = [t for t, w in zip(rew_mod.REWARD_TERMS, weights, strict=True) if w != 0.0]
         self._reward_cols = [i for i, w in enumerate(weights) if w != 0.0]
+        # Tracking/ by command direction (tasks/direction_tracking.py): the tracking terms' columns and weights
+        lin, ang = (rew_mod.REWARD_TERMS.index(k) for k in ("tracking_lin_vel", "tracking_ang_vel"))
+        cols = ([lin] + ([ang] if weights[ang] != 0.0 else [])) if weights[lin] != 0.0 else []
+        self._tracking_cols = torch.tensor(cols, dtype=torch.int64, device=self.torch_device) if cols else None
+        self._tracking_scales = (torch.tensor(weights[cols], device=self.torch_device) if cols else None)
 
         layout = cfg.observations.layout
         if layout == "pbrs_humanoid" and self.num_heights:
@@ -595,6 +601,7 @@ class LocomotionEnv:
         self.base_pos_t = t(self.base_pos)
         self.base_quat_t = t(self.base_quat)
         self._episode_sums_t = t(self.episode_sums)
+        self._term_values_t = t(self.term_values)
         self._counts_t = t(self.counts)
         self._nan_actions_t = t(self.nan_actions)
         self._ground_z_t = t(self.ground_z)
@@ -966,6 +973,9 @@ class LocomotionEnv:
         log["Metrics/nan_action_entries"] = self._nan_actions_t[0].to(torch.float32)
         if self.curriculum is not None:
             log["Curriculum/terrain_level"] = self.curriculum.mean_level()
+        if self._tracking_scales is not None:
+            terms = self._term_values_t.index_select(1, self._tracking_cols) / self._tracking_scales
+            log.update(direction_tracking(self.commands_t, terms[:, 0], terms[:, 1] if terms.shape[1] > 1 else None))
         self.counts.zero_()
         self.nan_actions.zero_()
         self.extras = {"time_outs": self.time_out_buf if self.cfg.env.send_timeouts else None, "log": log,

@@ -86,12 +86,13 @@ class EpisodeStats:
     """Device-side episode statistics of one iteration, read with one host sync in `summary()`.
 
     Finished episodes' return and length are summed on the device. Of the env's `extras["log"]`,
-    counters (keys under `Episode_Termination/` and `Metrics/`) are summed over the window; every
-    other entry is a running statistic the env holds (e.g. mean episode reward terms of the episodes
+    counters (keys under `Episode_Termination/` and `Metrics/`) are summed over the window, `Tracking/`
+    pairs [sum, steps] too and logged as their ratio (tasks/direction_tracking.py); every other entry is a running statistic the env holds (e.g. mean episode reward terms of the episodes
     that ended last, the mean terrain level), so its latest value is taken.
     """
 
     COUNTERS = ("Episode_Termination/", "Metrics/")
+    RATIOS = ("Tracking/",)  # [sum, steps] per step, summed over the window, logged as sum / steps
 
     def __init__(self, num_envs: int, device):
         self.device = device
@@ -104,6 +105,7 @@ class EpisodeStats:
         self.done_length = torch.zeros((), device=self.device)
         self.done_count = torch.zeros((), device=self.device)
         self.counters: dict[str, torch.Tensor] = {}
+        self.ratios: dict[str, torch.Tensor] = {}
         self.latest: dict = {}
 
     def step(self, rewards, dones, extras) -> None:
@@ -122,6 +124,9 @@ class EpisodeStats:
             if key.startswith(self.COUNTERS):
                 total = self.counters.get(key)
                 self.counters[key] = value.float().sum() if total is None else total + value.float().sum()
+            elif key.startswith(self.RATIOS):
+                total = self.ratios.get(key)
+                self.ratios[key] = value.float() if total is None else total + value.float()
             else:
                 self.latest[key] = value
 
@@ -136,6 +141,10 @@ class EpisodeStats:
             value = float(value.float().mean()) if isinstance(value, torch.Tensor) else float(value)
             if math.isfinite(value):  # NaN: the env has no whole episode of this term to report yet
                 out[name] = value
+        if self.ratios:
+            keys = list(self.ratios)
+            totals = torch.stack([self.ratios[k] for k in keys]).tolist()  # one sync for all of them
+            out.update({k: s / n for k, (s, n) in zip(keys, totals, strict=True) if n > 0})
         return out
 
 

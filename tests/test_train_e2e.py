@@ -119,6 +119,17 @@ def _scalars(run: str, tag: str) -> list[float]:
     return [e.value for e in acc.Scalars(tag)]
 
 
+def test_tracking_by_command_direction_is_logged(run_dir):
+    """Tracking/lin_vel_<direction> (tasks/direction_tracking.py): per-step terms in [0, 1] in TensorBoard."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(run_dir, size_guidance={"scalars": 0})
+    acc.Reload()
+    tags = [t for t in acc.Tags()["scalars"] if t.startswith("Tracking/")]
+    assert any(t.startswith("Tracking/lin_vel_") for t in tags), tags
+    assert all(0.0 <= e.value <= 1.0 for t in tags for e in acc.Scalars(t))
+
+
 def test_each_update_logs_how_far_it_moved_the_rollout_policy(run_dir, tmp_path):
     """Policy/update_kl and update_clip_fraction: positive after a real update, exactly 0 after one at rate 0."""
     kl, clipped = _scalars(run_dir, "Policy/update_kl"), _scalars(run_dir, "Policy/update_clip_fraction")
