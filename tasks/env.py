@@ -574,7 +574,7 @@ class LocomotionEnv:
         lin, ang = (rew_mod.REWARD_TERMS.index(k) for k in ("tracking_lin_vel", "tracking_ang_vel"))
         cols = ([lin] + ([ang] if weights[ang] != 0.0 else [])) if weights[lin] != 0.0 else []
         self._tracking_cols = torch.tensor(cols, dtype=torch.int64, device=self.torch_device) if cols else None
-        self._tracking_scales = (torch.tensor(weights[cols], device=self.torch_device) if cols else None)
+        self._tracking_scales = torch.tensor(weights[cols], device=self.torch_device) if cols else None
 
         layout = cfg.observations.layout
         if layout == "pbrs_humanoid" and self.num_heights:
@@ -975,7 +975,8 @@ class LocomotionEnv:
             log["Curriculum/terrain_level"] = self.curriculum.mean_level()
         if self._tracking_scales is not None:
             terms = self._term_values_t.index_select(1, self._tracking_cols) / self._tracking_scales
-            log.update(direction_tracking(self.commands_t, terms[:, 0], terms[:, 1] if terms.shape[1] > 1 else None))
+            ang = terms[:, 1] if terms.shape[1] > 1 else None
+            log.update(direction_tracking(self.commands_t, terms[:, 0], ang))
         self.counts.zero_()
         self.nan_actions.zero_()
         self.extras = {"time_outs": self.time_out_buf if self.cfg.env.send_timeouts else None, "log": log,

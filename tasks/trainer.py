@@ -87,8 +87,9 @@ class EpisodeStats:
 
     Finished episodes' return and length are summed on the device. Of the env's `extras["log"]`,
     counters (keys under `Episode_Termination/` and `Metrics/`) are summed over the window, `Tracking/`
-    pairs [sum, steps] too and logged as their ratio (tasks/direction_tracking.py); every other entry is a running statistic the env holds (e.g. mean episode reward terms of the episodes
-    that ended last, the mean terrain level), so its latest value is taken.
+    pairs [sum, steps] too and logged as their ratio (tasks/direction_tracking.py); every other entry is a
+    running statistic the env holds (e.g. mean episode reward terms of the episodes that ended last, the
+    mean terrain level), so its latest value is taken.
     """
 
     COUNTERS = ("Episode_Termination/", "Metrics/")
