@@ -3,8 +3,10 @@
 Each `label=path` is a run: its TensorBoard folder (read with tensorboard's event reader), a saved copy of
 train.py's console output (the `it N/M [...] | reward ... | ep len ... | lin vel ...` lines; useful when
 only a job's log survived), or one run of a CSV this tool wrote earlier (`label=curves.csv#run`: curves of
-different sessions in one plot). Plots mean reward, mean episode length and the tracking_lin_vel episode term
-against the iteration, one line per run, and optionally writes the numbers as one CSV. `smooth=N` plots the
+different sessions in one plot). Plots mean reward, mean episode length, the tracking_lin_vel episode term and
+the terrain level against the iteration, one line per run, and optionally writes the numbers as one CSV;
+`tags=Tracking/lin_vel_forward,Tracking/lin_vel_backward` plots those TensorBoard scalars instead (any logged
+tag; a console log holds only the default four). `smooth=N` plots the
 running mean over N iterations (the per-iteration episode terms are noisy: only the episodes that ended in
 that iteration count); the CSV keeps the raw values.
 """
@@ -17,6 +19,7 @@ import re
 
 CONSOLE_FIELDS = {"reward": "Train/mean_reward", "ep len": "Train/mean_episode_length",
                   "lin vel": "Episode_Reward/tracking_lin_vel", "level": "Curriculum/terrain_level"}
+DEFAULT_TAGS = tuple(CONSOLE_FIELDS.values())
 _ITERATION = re.compile(r"^it (\d+)/\d+")
 
 
@@ -42,12 +45,12 @@ def read_console_log(path: str) -> dict[str, list[tuple[int, float]]]:
 
 
 def read_tensorboard(folder: str) -> dict[str, list[tuple[int, float]]]:
+    """{tag: [(iteration, value), ...]} of every scalar in a TensorBoard folder."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator  # noqa: PLC0415
 
     acc = EventAccumulator(folder, size_guidance={"scalars": 0})
     acc.Reload()
-    return {tag: [(e.step, e.value) for e in acc.Scalars(tag)] for tag in CONSOLE_FIELDS.values()
-            if tag in acc.Tags().get("scalars", [])}
+    return {tag: [(e.step, e.value) for e in acc.Scalars(tag)] for tag in acc.Tags().get("scalars", [])}
 
 
 def read_csv_run(path: str, run: str) -> dict[str, list[tuple[int, float]]]:
@@ -89,13 +92,23 @@ def running_mean(values: list[float], window: int) -> list[float]:
     return out
 
 
-def plot(runs: dict[str, dict], out: str, title: str = "", smooth: int = 1) -> None:
+def select_tags(runs: dict[str, dict], tags: tuple[str, ...]) -> dict[str, dict]:
+    """Each run's series of `tags` only; SystemExit naming what the runs hold if a tag is in none of them."""
+    missing = [t for t in tags if not any(t in series for series in runs.values())]
+    if missing:
+        held = sorted({t for series in runs.values() for t in series})
+        raise SystemExit(f"curves: no run holds {missing[0]!r}; they hold: {', '.join(held)}")
+    return {label: {t: v for t, v in series.items() if t in tags} for label, series in runs.items()}
+
+
+def plot(runs: dict[str, dict], out: str, title: str = "", smooth: int = 1,
+         tags: tuple[str, ...] = DEFAULT_TAGS) -> None:
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
-    tags = [t for t in CONSOLE_FIELDS.values() if any(t in s for s in runs.values())]
+    tags = [t for t in tags if any(t in s for s in runs.values())]
     fig, axes = plt.subplots(1, len(tags), figsize=(4.2 * len(tags), 3.4), squeeze=False)
     for ax, tag in zip(axes[0], tags):
         for label, series in runs.items():
@@ -123,7 +136,7 @@ def write_csv(runs: dict[str, dict], path: str) -> None:
 
 
 def main(argv: list[str]) -> int:
-    out, csv_path, title, smooth, runs = None, None, "", 1, {}
+    out, csv_path, title, smooth, tags, paths = None, None, "", 1, DEFAULT_TAGS, {}
     for arg in argv:
         key, sep, value = arg.partition("=")
         if not sep:
@@ -138,12 +151,22 @@ def main(argv: list[str]) -> int:
             if not value.isdigit() or int(value) < 1:
                 raise SystemExit(f"curves: smooth is a window of iterations >= 1, got {value!r}")
             smooth = int(value)
+        elif key == "tags":
+            tags = tuple(t.strip() for t in value.split(",") if t.strip())
+            if not tags:
+                raise SystemExit("curves: tags is a comma-separated list of scalar tags, got none")
         else:
-            runs[key] = read_run(value)
-    if out is None or not runs:
+            paths[key] = value
+    if out is None or not paths:
         raise SystemExit("usage: python tools/curves.py out=curves.png [csv=curves.csv] [title=...] [smooth=N] "
-                         "label=path ...")
-    plot(runs, out, title, smooth)
+                         "[tags=a,b] label=path ...")
+    everything = {label: read_run(path) for label, path in paths.items()}
+    if tags == DEFAULT_TAGS:  # the default four: those the runs hold
+        tags = tuple(t for t in DEFAULT_TAGS if any(t in series for series in everything.values()))
+        if not tags:
+            raise SystemExit(f"curves: found no training scalars in {', '.join(paths.values())}")
+    runs = select_tags(everything, tags)
+    plot(runs, out, title, smooth, tags)
     if csv_path:
         write_csv(runs, csv_path)
     print(f"wrote {out}" + (f" and {csv_path}" if csv_path else ""))

@@ -68,3 +68,26 @@ def test_csv_run_of_an_earlier_plot_and_smoothing(tmp_path):
         curves.main([f"out={tmp_path / 'c.png'}", f"x={first}#new"])
     with pytest.raises(SystemExit, match="smooth"):
         curves.main([f"out={tmp_path / 'c.png'}", "smooth=0", f"x={log}"])
+
+
+def test_tags_plots_any_logged_scalar_and_names_what_is_there(tmp_path):
+    from torch.utils.tensorboard import SummaryWriter
+
+    run = tmp_path / "run"
+    writer = SummaryWriter(log_dir=str(run))
+    for it in range(3):
+        writer.add_scalar("Tracking/lin_vel_forward", 0.1 * it, it)
+        writer.add_scalar("Tracking/lin_vel_backward", 0.3 * it, it)
+        writer.add_scalar("Train/mean_reward", float(it), it)
+    writer.close()
+    out, table = tmp_path / "t.png", tmp_path / "t.csv"
+    tags = "tags=Tracking/lin_vel_forward,Tracking/lin_vel_backward"
+    assert curves.main([f"out={out}", f"csv={table}", tags, f"tb={run}"]) == 0
+    assert out.stat().st_size > 1000
+    rows = {(r["tag"], int(r["iteration"])): float(r["value"]) for r in csv.DictReader(table.open())}
+    assert {t for t, _ in rows} == {"Tracking/lin_vel_forward", "Tracking/lin_vel_backward"}
+    assert rows[("Tracking/lin_vel_backward", 2)] == pytest.approx(0.6)
+    with pytest.raises(SystemExit, match="no run holds 'Tracking/nope'.*Tracking/lin_vel_forward"):
+        curves.main([f"out={out}", "tags=Tracking/nope", f"tb={run}"])
+    assert curves.main([f"out={out}", f"csv={table}", f"tb={run}"]) == 0  # default: the four it holds
+    assert {r["tag"] for r in csv.DictReader(table.open())} == {"Train/mean_reward"}
