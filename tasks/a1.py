@@ -2,9 +2,9 @@
 
 `a1`: rough curriculum terrain (warp_terrain heightfield) with the 187-point height scan, 235 obs. One
 deviation from legged_gym: every robot starts on terrain level 0 (`terrain.max_init_terrain_level=0`, legged_gym
-draws 0-5). Measured on an H100 at 4096 envs (docs/benchmarks.md): with levels 0-5 the MLP's mean level fell to
-~0 and it stood at iteration 299 (2026-12-14, before two fixes of the curriculum's resume); from level 0 it reached level 3 at 909 and 5.2 at 1500
-(2026-12-15). Pass `terrain.max_init_terrain_level=5` for legged_gym's start.
+draws 0-5). Measured on H100s at 4096 envs (docs/benchmarks.md): with levels 0-5 the MLP's mean level fell to ~0
+and it stood at iteration 299 (2026-12-14, before two fixes of the curriculum's resume); from level 0 it reached
+level 3 at 909 and 5.2 at 1500 (2026-12-15). Pass `terrain.max_init_terrain_level=5` for legged_gym's start.
 `a1_flat`: a plane, no height scan, 48 obs.
 """
 

@@ -4,8 +4,8 @@ out=<file>`.
 A checkpoint of `tools/train.py` is a run to resume: beside the weights it holds the optimizer's moments (twice
 the weights again), a distillation's teacher and student copies, and paths of the machine it ran on (`log_root`,
 `resume=`, `init=`, `teacher=`). A shipped policy needs the actor and critic (play.py, energy.py, the exports,
-`init=` and `teacher=` read those), the iteration, the resolved config, the env's normaliser state and rsl-rl's
-infos. The paths that name files of the training machine are cleared, and what they were is kept under
+`init=` and `teacher=` read those; the actor's observation normaliser is part of its state), the iteration, the
+resolved config, the env's curriculum state and rsl-rl's infos. The paths that name files of the training machine are cleared, and what they were is kept under
 `stripped_from`, so the policy says where it came from. The result loads everywhere a checkpoint does, except
 `resume=` (no optimizer).
 """
@@ -33,7 +33,7 @@ def strip(payload: dict, source: str) -> dict:
         train[key] = None
     kickstart = train.get("kickstart") or {}
     origin["kickstart.teacher"] = kickstart.get("teacher")
-    if kickstart.get("teacher") is not None:
+    if "teacher" in kickstart:
         kickstart["teacher"] = None
     if train.get("init_std") is not None:
         origin["init_std"] = train["init_std"]

@@ -1,7 +1,7 @@
 """Make a training checkpoint a policy to ship or share:
 `python tools/strip_checkpoint.py checkpoint=<model_N.pt or run dir> out=<file.pt> [force=false]`.
 
-Keeps the actor, the critic, the iteration, the resolved config and the env's normaliser state; drops the
+Keeps the actor, the critic, the iteration, the resolved config and the env's curriculum state; drops the
 optimizer (and a distillation's extra copies) and clears the training machine's paths (recorded under
 `stripped_from`). The result works with play.py, energy.py, `init=` and `teacher=`, not with `resume=`
 (tasks/strip.py). Written atomically; an existing `out` is kept unless force=true.
