@@ -98,3 +98,19 @@ def test_a_truncated_checkpoint_is_refused_and_nothing_written(run_dir, tmp_path
     bad.write_bytes(data[: len(data) // 2])
     assert load_tool("strip_checkpoint").main([f"checkpoint={bad}", f"out={tmp_path / 'p.pt'}"]) == 2
     assert "unreadable" in capsys.readouterr().err and not (tmp_path / "p.pt").exists()
+
+
+def test_a_distillation_checkpoint_keeps_the_student_and_names_its_teacher():
+    from tasks.strip import strip
+
+    train = {"run_name": "d", "log_root": "/root/runs", "resume": "/root/runs/a1/d", "init": None, "init_std": None,
+             "teacher": None, "kickstart": {"teacher": None}, "task": "a1"}
+    student = {"w": torch.ones(2)}
+    payload = {"actor_state_dict": student, "student_state_dict": student,
+               "teacher_state_dict": {"w": torch.zeros(2)}, "optimizer_state_dict": {}, "critic_state_dict": {},
+               "teacher": {"path": "/root/teacher.pt"},
+               "iter": 60, "config": {"train": train, "task": {}}, "infos": {}, "env_state": None}
+    shipped = strip(payload, "model_60.pt")
+    assert "student_state_dict" not in shipped and "teacher_state_dict" not in shipped and "teacher" not in shipped
+    assert torch.equal(shipped["actor_state_dict"]["w"], torch.ones(2))
+    assert shipped["stripped_from"]["teacher"] == "/root/teacher.pt"
