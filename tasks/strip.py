@@ -5,9 +5,9 @@ A checkpoint of `tools/train.py` is a run to resume: beside the weights it holds
 the weights again), a distillation's teacher and student copies, and paths of the machine it ran on (`log_root`,
 `resume=`, `init=`, `teacher=`). A shipped policy needs the actor and critic (play.py, energy.py, the exports,
 `init=` and `teacher=` read those; the actor's observation normaliser is part of its state), the iteration, the
-resolved config, the env's curriculum state and rsl-rl's infos. The paths that name files of the training machine are cleared, and what they were is kept under
-`stripped_from`, so the policy says where it came from. The result loads everywhere a checkpoint does, except
-`resume=` (no optimizer).
+resolved config, the env's curriculum state and rsl-rl's infos. The paths that name files of the training
+machine are cleared, and what they were is kept under `stripped_from`, so the policy says where it came from.
+The result loads everywhere a checkpoint does, except `resume=` (no optimizer).
 """
 
 from __future__ import annotations
