@@ -27,9 +27,9 @@ POLICIES = {"a1_flat_mlp_h200_392.pt": ("mlp", 392), "a1_flat_popsan_cpu_kicksta
             "a1_flat_popsan_h100_distill_ppo_268.pt": ("popsan", 268)}
 
 
-@pytest.mark.parametrize("command", [[0.8, 0.0, 0.0], [0.0, 0.5, 0.0]])
-@pytest.mark.parametrize("name", sorted(POLICIES))
-def test_the_shipped_policies_walk(name, command):
+def shipped_response(name: str, expect: tuple, command: list[float], **kwargs):
+    """The shipped policy `name` checked to be stripped and to be (task, actor, iteration) `expect`, then rolled
+    out deterministically under `command` on 2 CPU envs for 100 steps (the last 50 measured)."""
     from tasks import checkpoint
     from tasks.cli import resume_configs
     from tasks.command_sweep import command_response
@@ -37,9 +37,16 @@ def test_the_shipped_policies_walk(name, command):
     _, payload = checkpoint.load_resume(os.path.join(SHIPPED, name))
     assert "optimizer_state_dict" not in payload  # stripped: a policy, not a run to resume
     train, task = resume_configs(payload["config"], [])
-    assert (train.task, train.actor, payload["iter"]) == ("a1_flat", *POLICIES[name])
+    assert (train.task, train.actor, payload["iter"]) == expect
     (row,) = command_response(train, task, payload["actor_state_dict"], [command], num_envs=2, steps=100,
-                              settle_steps=50, device="cpu")
+                              settle_steps=50, device="cpu", **kwargs)
+    return row
+
+
+@pytest.mark.parametrize("command", [[0.8, 0.0, 0.0], [0.0, 0.5, 0.0]])
+@pytest.mark.parametrize("name", sorted(POLICIES))
+def test_the_shipped_policies_walk(name, command):
+    row = shipped_response(name, ("a1_flat", *POLICIES[name]), command)
     assert row.resets == 0
     assert row.tracking_lin_vel > 0.9  # measured 0.96-0.99 in the 8-env sweeps of docs/benchmarks.md (2026-12-15)
     assert abs(row.vx - command[0]) < 0.15 and abs(row.vy - command[1]) < 0.15
@@ -47,16 +54,7 @@ def test_the_shipped_policies_walk(name, command):
 
 @pytest.mark.parametrize("command", [[-0.8, 0.0, 0.0], [0.0, 0.5, 0.0]])
 def test_the_shipped_rough_policy_walks_a_level_3_tile(command):
-    from tasks import checkpoint
-    from tasks.cli import resume_configs
-    from tasks.command_sweep import command_response
-
-    _, payload = checkpoint.load_resume(os.path.join(SHIPPED, "a1_rough_mlp_h100_1500.pt"))
-    assert "optimizer_state_dict" not in payload
-    train, task = resume_configs(payload["config"], [])
-    assert (train.task, train.actor, payload["iter"]) == ("a1", "mlp", 1500)
-    (row,) = command_response(train, task, payload["actor_state_dict"], [command], num_envs=2, steps=100,
-                              settle_steps=50, device="cpu", terrain_level=3)
+    row = shipped_response("a1_rough_mlp_h100_1500.pt", ("a1", "mlp", 1500), command, terrain_level=3)
     assert row.resets == 0
     assert row.tracking_lin_vel > 0.8  # measured 0.92-0.97 in 8-env sweeps on levels 0, 3, 5 (2026-12-15)
     assert abs(row.vx - command[0]) < 0.2 and abs(row.vy - command[1]) < 0.2
