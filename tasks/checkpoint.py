@@ -81,3 +81,24 @@ def load_resume(target: str, map_location: str | torch.device | None = "cpu") ->
     except CheckpointError as exc:
         hint = f"; the previous checkpoint is {found[-2][1]!r}: pass resume=<that file>" if len(found) > 1 else ""
         raise CheckpointError(f"{exc}{hint}") from exc
+
+
+def check_resumable(path: str, payload: dict, fresh_optimizer: bool = False) -> None:
+    """Refuses what `resume=` cannot continue: a shipped policy (tools/strip_checkpoint.py: no optimizer state)
+    unless `fresh_optimizer`, and, even then, a shipped distillation, kickstarted or RMA-adaptation run, whose
+    teacher went with the stripping."""
+    if "optimizer_state_dict" in payload:
+        return
+    if not fresh_optimizer:
+        raise CheckpointError(f"resume: {path!r} is a shipped policy (no optimizer state, see "
+                              f"tools/strip_checkpoint.py): pass fresh_optimizer=true to go on training it with a "
+                              f"new Adam, or start a new run from its weights with init={path}")
+    origin = payload.get("stripped_from") or {}
+    train = payload["config"]["train"]
+    gone = [key for key in ("teacher", "kickstart.teacher") if origin.get(key)]
+    if (train.get("rma") or {}).get("phase") == "adapt":
+        gone.append("rma.base")
+    if gone:
+        raise CheckpointError(f"resume: {path!r} trained against a {gone[0]}, which the stripping dropped: "
+                              f"fresh_optimizer=true goes on with plain PPO runs only; start a new run from its "
+                              f"weights with init={path}")

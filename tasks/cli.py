@@ -91,6 +91,8 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
         raise ConfigError(f"init_std={train.init_std} needs init= and a positive value")
     if train.teacher is not None and train.init is not None:
         raise ConfigError("teacher= distils a fresh actor and init= starts PPO from trained weights: pass one")
+    if train.fresh_optimizer and train.resume is None:
+        raise ConfigError("fresh_optimizer=true goes with resume= (a shipped policy to go on training)")
     if train.save_interval < 1:
         raise ConfigError(f"save_interval must be >= 1, got {train.save_interval}")
     _check_rma(train)
@@ -210,7 +212,7 @@ def describe_keys() -> str:
             f"Task keys (defaults of task={TrainCfg().task}; registered tasks: {', '.join(registry.list())}):\n{task}")
 
 
-RESUME_MUTABLE = ("max_iterations", "device", "resume")
+RESUME_MUTABLE = ("max_iterations", "device", "resume", "fresh_optimizer")
 
 
 def _clear_saved_dicts(base, saved: dict):

@@ -7,7 +7,8 @@ the weights again), a distillation's teacher and student copies, and paths of th
 `init=` and `teacher=` read those; the actor's observation normaliser is part of its state), the iteration, the
 resolved config, the env's curriculum state and rsl-rl's infos. The paths that name files of the training
 machine are cleared, and what they were is kept under `stripped_from`, so the policy says where it came from.
-The result loads everywhere a checkpoint does, except `resume=` (no optimizer).
+The result loads everywhere a checkpoint does; `resume=` goes on with it only with `fresh_optimizer=true` (a new
+Adam at the learning rate the optimizer had, which is kept).
 """
 
 from __future__ import annotations
@@ -42,6 +43,9 @@ def strip(payload: dict, source: str) -> dict:
     if "teacher" in payload:  # a distillation run: its teacher's file is named by its own config's path
         origin["teacher"] = origin["teacher"] or payload["teacher"].get("path")
     shipped["stripped_from"] = origin
+    groups = (payload.get("optimizer_state_dict") or {}).get("param_groups") or [{}]
+    if groups[0].get("lr") is not None:  # the adaptive schedule's rate: resume= fresh_optimizer=true starts there
+        shipped["learning_rate"] = float(groups[0]["lr"])
     return shipped
 
 

@@ -150,6 +150,9 @@ class TrainCfg:
     policy_hz: float | None = None  # re-derives sim dt and decimation (500 -> dt 0.002, decimation 1)
     run_name: str = ""
     resume: str | None = None  # a run directory (or a checkpoint file) to continue
+    # with resume= of a shipped policy (tools/strip_checkpoint.py: no optimizer state): go on with its iteration,
+    # config, curriculum and learning rate, and a new Adam (its moments rebuild within a few updates)
+    fresh_optimizer: bool = False
     log_root: str = "runs"
     save_interval: int = 50  # iterations between checkpoints (a killed run loses at most this many)
     # start (and resume) with episode lengths spread over [0, max): time-outs, and the resets they bring,

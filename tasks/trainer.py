@@ -222,7 +222,7 @@ class Trainer:
             if self.teacher is not None:
                 distillation.load_payload(self.alg, resume_payload)
             else:
-                self.alg.load(resume_payload, None, strict=True)
+                self._load_ppo(resume_payload)
             self.iteration = int(resume_payload["iter"])
             # the curriculum levels (checkpoints from before 2026-12-14 have none: levels start afresh)
             if resume_payload.get("env_state") is not None:
@@ -240,6 +240,18 @@ class Trainer:
         self.last_checkpoint: str | None = None
         self.stop_requested = False
         self._quiet_until = 0  # iterations up to this one log no episode means (set by learn after a resume)
+
+    def _load_ppo(self, payload: dict) -> None:
+        """A PPO run's state from a checkpoint; a shipped policy's (no optimizer state, fresh_optimizer=true,
+        checked by checkpoint.check_resumable) with a new Adam at the learning rate the stripping recorded."""
+        if "optimizer_state_dict" in payload:
+            self.alg.load(payload, None, strict=True)
+            return
+        self.alg.load(payload, {"actor": True, "critic": True}, strict=True)
+        if payload.get("learning_rate") is not None:
+            self.alg.learning_rate = float(payload["learning_rate"])
+            for group in self.alg.optimizer.param_groups:
+                group["lr"] = self.alg.learning_rate
 
     def _init_weights(self, source: str) -> None:
         """The actor's and critic's weights (with their normalisers and std) from a checkpoint; the optimizer,

@@ -44,7 +44,42 @@ def test_init_starts_from_it_and_resume_refuses_it(stripped, tmp_path, capsys):
     capsys.readouterr()
     assert load_tool("train").main([f"resume={stripped}"]) == 2
     err = capsys.readouterr().err
-    assert "shipped policy" in err and f"init={stripped}" in err
+    assert "shipped policy" in err and f"init={stripped}" in err and "fresh_optimizer=true" in err
+
+
+def test_resume_with_a_fresh_optimizer_goes_on_from_its_iteration_and_rate(run_dir, stripped, tmp_path):
+    """A shipped policy continued as the same run: its iteration, config and weights, a new Adam at the
+    learning rate the stripped run's optimizer had."""
+    source = load_checkpoint(os.path.join(run_dir, "model_1.pt"))
+    shipped = load_checkpoint(stripped)
+    rate = source["optimizer_state_dict"]["param_groups"][0]["lr"]
+    assert shipped["learning_rate"] == rate
+    folder = tmp_path / "carried"
+    folder.mkdir()
+    target = folder / "model_1.pt"
+    target.write_bytes(open(stripped, "rb").read())
+    assert load_tool("train").main([f"resume={target}", "fresh_optimizer=true", "max_iterations=2"]) == 0
+    resumed = load_checkpoint(str(folder / "model_2.pt"))
+    assert resumed["iter"] == 2 and "optimizer_state_dict" in resumed
+    assert resumed["config"]["task"] == source["config"]["task"]
+    assert resumed["config"]["train"]["ppo"] == source["config"]["train"]["ppo"]
+    # one PPO update moved the weights it started from
+    key = next(k for k in shipped["actor_state_dict"] if k.endswith("weight"))
+    assert not torch.equal(resumed["actor_state_dict"][key], shipped["actor_state_dict"][key])
+
+
+def test_fresh_optimizer_is_refused_without_resume_and_for_a_stripped_teacher_run(capsys):
+    from tasks.checkpoint import CheckpointError, check_resumable
+
+    assert load_tool("train").main(["task=a1_flat", "device=cpu", "fresh_optimizer=true"]) == 2
+    assert "goes with resume=" in capsys.readouterr().err
+    for origin, train, named in (({"teacher": "/root/t.pt"}, {}, "teacher"),
+                                 ({"kickstart.teacher": "/root/t.pt"}, {}, "kickstart.teacher"),
+                                 ({}, {"rma": {"phase": "adapt"}}, "rma.base")):
+        payload = {"stripped_from": origin, "config": {"train": train}}
+        with pytest.raises(CheckpointError, match=f"against a {named}.*init=x.pt"):
+            check_resumable("x.pt", payload, fresh_optimizer=True)
+    check_resumable("x.pt", {"optimizer_state_dict": {}}, fresh_optimizer=False)  # a run's own checkpoint
 
 
 def test_machine_paths_are_cleared_and_recorded():
@@ -60,7 +95,7 @@ def test_machine_paths_are_cleared_and_recorded():
     assert (t["resume"], t["init"], t["init_std"], t["teacher"], t["kickstart"]["teacher"]) == (None,) * 5
     assert t["kickstart"]["coef"] == 5.0 and t["log_root"] == "runs"
     assert set(shipped) == {"actor_state_dict", "critic_state_dict", "iter", "config", "infos", "env_state",
-                            "stripped_from"}
+                            "stripped_from"}  # no learning_rate: this optimizer state has no param_groups
     assert shipped["stripped_from"] == {"checkpoint": "model_7.pt", "run_name": "ft", "log_root": "/root/runs",
                                         "resume": "/root/runs/a1/x", "init": "/root/runs/a1/y", "teacher": None,
                                         "kickstart.teacher": "/root/t.pt", "init_std": 0.6}

@@ -4,7 +4,8 @@ Every argument is `key=value` (OmegaConf syntax): training keys (task, num_envs,
 max_iterations, device, policy_hz, run_name, resume, save_interval, ppo.*, policy.*) and any dotted key
 of the task config (rewards.torques=-2e-4, commands.ranges.lin_vel_x=[0,1], ...). `--help` lists all
 keys with their defaults. `resume=<run dir or checkpoint>` continues a run with its saved config
-(only max_iterations and device may change). `teacher=<run>` distils the actor from a trained one (DAgger,
+(only max_iterations and device may change; `fresh_optimizer=true` continues a shipped policy, which has no
+optimizer state, with a new Adam). `teacher=<run>` distils the actor from a trained one (DAgger,
 rsl-rl's Distillation); `init=<checkpoint>` starts PPO from a checkpoint's actor and critic. SIGTERM or Ctrl-C stops after the running iteration with a
 checkpoint (a second Ctrl-C interrupts at once).
 """
@@ -31,9 +32,7 @@ def main(argv: list[str]) -> int:
         payload = None
         if train.resume:
             path, payload = checkpoint.load_resume(train.resume, map_location=train.device)
-            if "optimizer_state_dict" not in payload:
-                raise ConfigError(f"resume: {path!r} is a shipped policy (no optimizer state, see "
-                                  f"tools/strip_checkpoint.py); start a new run from its weights with init={path}")
+            checkpoint.check_resumable(path, payload, fresh_optimizer=train.fresh_optimizer)
             train, task = resume_configs(payload["config"], argv)
             log_dir = os.path.dirname(os.path.abspath(path))
             print(f"resuming {path} at iteration {payload['iter']} of {train.max_iterations}")
