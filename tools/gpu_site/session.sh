@@ -114,7 +114,9 @@ if [ "$PHASE" = train ] || [ "$PHASE" = all ] || [ "$PHASE" = bwtrain ]; then
   [ $TRAIN_S -gt 60 ] || { echo "no time left for training ($TRAIN_S s)"; exit 0; }
   # checkpoints carried back in: each becomes a run folder to resume (/root/ckpt_in: copied there by a call of
   # their own, where carrying them with p5 and the kernel cache would pass the 64 MiB a call may carry)
-  for f in .devwheels/ckpt/*__model_*.pt /root/ckpt_in/*__model_*.pt; do
+  # (checkpoints/carry/: stripped ones committed to travel between development machines, resumed with
+  # fresh_optimizer=true, which a full checkpoint's resume ignores)
+  for f in .devwheels/ckpt/*__model_*.pt /root/ckpt_in/*__model_*.pt checkpoints/carry/*__model_*.pt; do
     [ -f "$f" ] || continue
     b=$(basename $f); task=${b%%__*}; rest=${b#*__}; run=${rest%%__*}
     [ -d $R/$task/$run ] || { mkdir -p $R/$task/$run && cp $f $R/$task/$run/${rest#*__}; }
@@ -130,7 +132,7 @@ if [ "$PHASE" = train ] || [ "$PHASE" = all ] || [ "$PHASE" = bwtrain ]; then
     # single-stage PopSAN runs replay their PPO update from CUDA graphs once this machine's tests passed
     [ -f /root/graph_ok ] && [[ "$args" == *popsan* ]] && [[ "$args" != *stages=* ]] && args="$args policy.graph_training=true"
     dir=$(ls -d $R/$task/*_$name 2>/dev/null | tail -1)
-    if [ -n "$dir" ]; then what="resume=$dir $(echo $args | grep -o 'max_iterations=[0-9]*')"
+    if [ -n "$dir" ]; then what="resume=$dir fresh_optimizer=true $(echo $args | grep -o 'max_iterations=[0-9]*')"
     else what="task=$task num_envs=4096 save_interval=25 run_name=$name log_root=$R $args"; fi
     echo "$name: $what"
     if [[ -z "$dir" && "$what" == *"init=@"* ]]; then
