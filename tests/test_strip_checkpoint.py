@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 
 import pytest
 import torch
@@ -57,7 +58,7 @@ def test_resume_with_a_fresh_optimizer_goes_on_from_its_iteration_and_rate(run_d
     folder = tmp_path / "carried"
     folder.mkdir()
     target = folder / "model_1.pt"
-    target.write_bytes(open(stripped, "rb").read())
+    shutil.copyfile(stripped, target)
     assert load_tool("train").main([f"resume={target}", "fresh_optimizer=true", "max_iterations=2"]) == 0
     resumed = load_checkpoint(str(folder / "model_2.pt"))
     assert resumed["iter"] == 2 and "optimizer_state_dict" in resumed
