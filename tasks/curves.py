@@ -9,6 +9,11 @@ the terrain level against the iteration, one line per run, and optionally writes
 tag; a console log holds only the default four). `smooth=N` plots the
 running mean over N iterations (the per-iteration episode terms are noisy: only the episodes that ended in
 that iteration count); the CSV keeps the raw values.
+
+Without plotting too: `table=N` prints the tags' means over windows of N iterations as a markdown table (the
+tables of docs/benchmarks.md), and `reach=Curriculum/terrain_level>=3` prints, per run, the first iteration at
+which the tag's running mean (over `smooth` iterations) reaches the value (`<=` for falling ones). `out=` is
+then optional.
 """
 
 from __future__ import annotations
@@ -126,6 +131,57 @@ def plot(runs: dict[str, dict], out: str, title: str = "", smooth: int = 1,
     plt.close(fig)
 
 
+def _window(it: int, width: int) -> int:
+    return (it - 1) // width if it > 0 else 0
+
+
+def window_means(series: list[tuple[int, float]], width: int) -> dict[int, tuple[int, int, float]]:
+    """{k: (first, last, mean)} over the windows k of iterations [k*width + 1, (k+1)*width] that hold values."""
+    windows: dict[int, list[tuple[int, float]]] = {}
+    for it, value in series:
+        windows.setdefault(_window(it, width), []).append((it, value))
+    return {k: (min(i for i, _ in vals), max(i for i, _ in vals), sum(v for _, v in vals) / len(vals))
+            for k, vals in sorted(windows.items())}
+
+
+def markdown_table(runs: dict[str, dict], tags: tuple[str, ...], width: int) -> str:
+    """One row per run and window of `width` iterations, one column per tag (the window's mean)."""
+    lines = ["| run | iterations | " + " | ".join(t.split("/")[-1] for t in tags) + " |",
+             "|---|---|" + "---|" * len(tags)]
+    for label, series in runs.items():
+        per_tag = {t: window_means(series[t], width) for t in tags if t in series}
+        for k in sorted({k for means in per_tag.values() for k in means}):
+            cells = {t: means[k] for t, means in per_tag.items() if k in means}
+            first, last = min(c[0] for c in cells.values()), max(c[1] for c in cells.values())
+            values = [f"{cells[t][2]:.3f}" if t in cells else "-" for t in tags]
+            lines.append(f"| {label} | {first}-{last} | " + " | ".join(values) + " |")
+    return "\n".join(lines)
+
+
+_REACH = re.compile(r"^(.+?)(>=|<=)(-?[0-9.eE+-]+)$")
+
+
+def parse_reach(text: str) -> tuple[str, str, float]:
+    match = _REACH.match(text.strip())
+    if not match:
+        raise SystemExit(f"curves: reach is <tag>>=<value> or <tag><=<value>, got {text!r}")
+    try:
+        return match.group(1), match.group(2), float(match.group(3))
+    except ValueError:
+        raise SystemExit(f"curves: reach needs a number after {match.group(2)}, got {match.group(3)!r}") from None
+
+
+def first_reaching(series: list[tuple[int, float]], op: str, value: float, smooth: int = 1) -> int | None:
+    """The first iteration whose running mean over `smooth` iterations is >= (or <=) `value`; None if none."""
+    if not series:
+        return None
+    its, values = zip(*sorted(series))
+    for it, mean in zip(its, running_mean(list(values), smooth)):
+        if (mean >= value) if op == ">=" else (mean <= value):
+            return it
+    return None
+
+
 def write_csv(runs: dict[str, dict], path: str) -> None:
     with open(path, "w", newline="") as f:
         writer = csv.writer(f)
@@ -137,6 +193,7 @@ def write_csv(runs: dict[str, dict], path: str) -> None:
 
 def main(argv: list[str]) -> int:
     out, csv_path, title, smooth, tags, paths = None, None, "", 1, DEFAULT_TAGS, {}
+    table, reach = None, None
     for arg in argv:
         key, sep, value = arg.partition("=")
         if not sep:
@@ -147,27 +204,45 @@ def main(argv: list[str]) -> int:
             csv_path = value
         elif key == "title":
             title = value
-        elif key == "smooth":
+        elif key in ("smooth", "table"):
             if not value.isdigit() or int(value) < 1:
-                raise SystemExit(f"curves: smooth is a window of iterations >= 1, got {value!r}")
-            smooth = int(value)
+                raise SystemExit(f"curves: {key} is a window of iterations >= 1, got {value!r}")
+            if key == "smooth":
+                smooth = int(value)
+            else:
+                table = int(value)
         elif key == "tags":
             tags = tuple(t.strip() for t in value.split(",") if t.strip())
             if not tags:
                 raise SystemExit("curves: tags is a comma-separated list of scalar tags, got none")
+        elif key == "reach":
+            reach = parse_reach(value)
         else:
             paths[key] = value
-    if out is None or not paths:
-        raise SystemExit("usage: python tools/curves.py out=curves.png [csv=curves.csv] [title=...] [smooth=N] "
-                         "[tags=a,b] label=path ...")
+    if (out is None and table is None and reach is None) or not paths:
+        raise SystemExit("usage: python tools/curves.py [out=curves.png] [csv=curves.csv] [title=...] [smooth=N] "
+                         "[tags=a,b] [table=N] [reach=tag>=value] label=path ...")
     everything = {label: read_run(path) for label, path in paths.items()}
     if tags == DEFAULT_TAGS:  # the default four: those the runs hold
         tags = tuple(t for t in DEFAULT_TAGS if any(t in series for series in everything.values()))
         if not tags:
             raise SystemExit(f"curves: found no training scalars in {', '.join(paths.values())}")
     runs = select_tags(everything, tags)
-    plot(runs, out, title, smooth, tags)
-    if csv_path:
+    if out is not None:
+        plot(runs, out, title, smooth, tags)
+        if csv_path:
+            write_csv(runs, csv_path)
+        print(f"wrote {out}" + (f" and {csv_path}" if csv_path else ""))
+    elif csv_path:
         write_csv(runs, csv_path)
-    print(f"wrote {out}" + (f" and {csv_path}" if csv_path else ""))
+        print(f"wrote {csv_path}")
+    if table is not None:
+        print(markdown_table(runs, tags, table))
+    if reach is not None:
+        tag, op, value = reach
+        select_tags(everything, (tag,))  # a clear error if no run holds it
+        for label, series in everything.items():
+            it = first_reaching(series.get(tag, []), op, value, smooth)
+            where = f"iteration {it}" if it is not None else "not reached"
+            print(f"{label}: {tag} {op} {value:g}" + (f" (mean of {smooth})" if smooth > 1 else "") + f": {where}")
     return 0

@@ -91,3 +91,32 @@ def test_tags_plots_any_logged_scalar_and_names_what_is_there(tmp_path):
         curves.main([f"out={out}", "tags=Tracking/nope", f"tb={run}"])
     assert curves.main([f"out={out}", f"csv={table}", f"tb={run}"]) == 0  # default: the four it holds
     assert {r["tag"] for r in csv.DictReader(table.open())} == {"Train/mean_reward"}
+
+
+def test_table_and_reach_summarise_runs_without_a_plot(tmp_path, capsys):
+    from torch.utils.tensorboard import SummaryWriter
+
+    run = tmp_path / "run"
+    writer = SummaryWriter(log_dir=str(run))
+    for it in range(1, 7):  # level 0.5, 1.0, ..., 3.0; reward 1 for its 1-3, 3 for 4-6
+        writer.add_scalar("Curriculum/terrain_level", 0.5 * it, it)
+        writer.add_scalar("Train/mean_reward", 1.0 if it <= 3 else 3.0, it)
+    writer.close()
+    assert curves.main(["table=3", "reach=Curriculum/terrain_level>=2.2", f"tb={run}"]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert "| tb | 1-3 | 1.000 | 1.000 |" in printed  # reward 1, level mean of 0.5, 1, 1.5
+    assert "| tb | 4-6 | 3.000 | 2.500 |" in printed
+    assert printed[0] == "| run | iterations | mean_reward | terrain_level |"
+    assert "tb: Curriculum/terrain_level >= 2.2: iteration 5" in printed
+    assert curves.first_reaching([(1, 0.5), (2, 1.0), (3, 1.5), (4, 3.0)], ">=", 2.0, smooth=2) == 4
+    assert curves.first_reaching([(1, 3.0), (2, 1.0)], "<=", 0.5) is None
+    curves.main(["reach=Curriculum/terrain_level<=0", "smooth=2", f"tb={run}"])
+    assert "not reached" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="reach is"):
+        curves.main(["reach=level3", f"tb={run}"])
+    with pytest.raises(SystemExit, match="no run holds 'Nope/x'"):
+        curves.main(["reach=Nope/x>=1", f"tb={run}"])
+    with pytest.raises(SystemExit, match="table is a window"):
+        curves.main(["table=0", f"tb={run}"])
+    with pytest.raises(SystemExit, match="usage"):
+        curves.main([f"tb={run}"])
