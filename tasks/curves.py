@@ -11,7 +11,7 @@ running mean over N iterations (the per-iteration episode terms are noisy: only 
 that iteration count); the CSV keeps the raw values.
 
 Without plotting too: `table=N` prints the tags' means over windows of N iterations as a markdown table (the
-tables of docs/benchmarks.md), and `reach=Curriculum/terrain_level>=3` prints, per run, the first iteration at
+tables of docs/benchmarks.md), and `"reach=Curriculum/terrain_level>=3"` (quoted in a shell) prints, per run, the first iteration at
 which the tag's running mean (over `smooth` iterations) reaches the value (`<=` for falling ones). `out=` is
 then optional.
 """
@@ -164,7 +164,8 @@ _REACH = re.compile(r"^(.+?)(>=|<=)(-?[0-9.eE+-]+)$")
 def parse_reach(text: str) -> tuple[str, str, float]:
     match = _REACH.match(text.strip())
     if not match:
-        raise SystemExit(f"curves: reach is <tag>>=<value> or <tag><=<value>, got {text!r}")
+        raise SystemExit(f"curves: reach is <tag>>=<value> or <tag><=<value>, got {text!r} "
+                         "(quote it in a shell, where > and < redirect)")
     try:
         return match.group(1), match.group(2), float(match.group(3))
     except ValueError:
