@@ -11,7 +11,8 @@ fraction), which for a PopSAN grows as it learns (docs/benchmarks.md, 2026-12-14
 encoder and the first synapse (the MLP: its first layer) at that fraction of the rate, `schedule=adaptive
 desired_kl=<kl>` is rsl-rl's KL-adaptive rate (legged_gym's, at its 0.01 by default), `pop_dim=` the PopSAN's
 neurons per observation and per action (encoder and decoder populations, 10 by default), `timesteps=` its
-simulation steps per action (5 by default: the decoder's rates come in steps of 1/5).
+simulation steps per action (5 by default: the decoder's rates come in steps of 1/5), `optimizer=` rsl-rl's
+optimizer (adam by default, adamw, sgd or rmsprop) for actor and critic.
 """
 
 from __future__ import annotations
@@ -26,9 +27,11 @@ from .benchmark import float_list, parse_options
 from .policy_shift import policy_shift
 
 OBS_DIM, ACT_DIM, STEPS = 48, 12, 24
+OPTIMIZERS = ("adam", "adamw", "sgd", "rmsprop")  # rsl_rl.utils.resolve_optimizer's names
 DEFAULTS = {"actor": "popsan", "iterations": 50, "num_envs": 512, "kl_coef": 0.0, "learning_rate": 3e-4,
             "init_std": 1.0, "hidden": "512,256,128", "sigma": 0.25, "seed": 0, "surrogate_half_width": 0.5,
-            "first_layer_lr_scale": 1.0, "schedule": "fixed", "desired_kl": 0.01, "pop_dim": 10, "timesteps": 5}
+            "first_layer_lr_scale": 1.0, "schedule": "fixed", "desired_kl": 0.01, "pop_dim": 10, "timesteps": 5,
+            "optimizer": "adam"}
 
 
 class _BanditEnv:
@@ -47,6 +50,8 @@ def _parse(argv: list[str]) -> dict:
         raise SystemExit(f"bandit: actor must be popsan or mlp, got {opts['actor']!r}")
     if opts["schedule"] not in ("fixed", "adaptive"):
         raise SystemExit(f"bandit: schedule must be fixed or adaptive, got {opts['schedule']!r}")
+    if opts["optimizer"] not in OPTIMIZERS:
+        raise SystemExit(f"bandit: optimizer must be one of {', '.join(OPTIMIZERS)}, got {opts['optimizer']!r}")
     if opts["schedule"] == "adaptive" and float(opts["first_layer_lr_scale"]) != 1.0:
         raise SystemExit("bandit: the adaptive schedule sets one rate for every layer; drop first_layer_lr_scale=")
     return opts
@@ -64,7 +69,8 @@ def _algorithm(opts: dict, num_envs: int) -> PPO:
         actor = {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu", "distribution_cfg": gaussian}
     cfg = {"algorithm": {"class_name": "warp_snn.ppo_loop:SurrogatePPO", "kl_coef": float(opts["kl_coef"]),
                          "learning_rate": float(opts["learning_rate"]), "schedule": opts["schedule"],
-                         "desired_kl": float(opts["desired_kl"]), "gamma": 0.0, "lam": 0.0},
+                         "desired_kl": float(opts["desired_kl"]), "gamma": 0.0, "lam": 0.0,
+                         "optimizer": opts["optimizer"]},
            "actor": actor, "critic": {"class_name": "MLPModel", "hidden_dims": [128, 128], "activation": "elu"},
            "obs_groups": {"actor": ["policy"], "critic": ["policy"]}, "num_steps_per_env": STEPS, "multi_gpu": None}
     obs = TensorDict({"policy": torch.zeros(num_envs, OBS_DIM)}, batch_size=[num_envs])
@@ -74,7 +80,7 @@ def _algorithm(opts: dict, num_envs: int) -> PPO:
         first = _first_layer(alg.actor)
         rest = [p for p in alg.optimizer.param_groups[0]["params"] if all(p is not q for q in first)]
         lr = float(opts["learning_rate"])
-        alg.optimizer = torch.optim.Adam([{"params": first, "lr": lr * scale}, {"params": rest, "lr": lr}], lr=lr)
+        alg.optimizer = type(alg.optimizer)([{"params": first, "lr": lr * scale}, {"params": rest, "lr": lr}], lr=lr)
     return alg
 
 

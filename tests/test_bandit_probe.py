@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 
 import pytest
+import torch
 
 from tasks import bandit_probe
 
@@ -28,6 +29,17 @@ def test_unknown_or_bad_arguments_are_refused():
         bandit_probe.main(["lr=1"])
     with pytest.raises(SystemExit, match="actor must be popsan or mlp"):
         bandit_probe.main(["actor=cnn"])
+    with pytest.raises(SystemExit, match="optimizer must be one of adam, adamw, sgd, rmsprop"):
+        bandit_probe.main(["optimizer=lion"])
+
+
+def test_optimizer_reaches_rsl_rl_and_the_first_layer_split_keeps_it():
+    opts = {**bandit_probe.DEFAULTS, "hidden": "8,8", "optimizer": "sgd", "learning_rate": "0.1"}
+    alg = bandit_probe._algorithm(opts, 4)
+    assert isinstance(alg.optimizer, torch.optim.SGD) and alg.optimizer.param_groups[0]["lr"] == 0.1
+    split = bandit_probe._algorithm({**opts, "first_layer_lr_scale": "0.5"}, 4)
+    assert isinstance(split.optimizer, torch.optim.SGD)
+    assert [g["lr"] for g in split.optimizer.param_groups] == [0.05, 0.1]
 
 
 @pytest.mark.parametrize("actor", ["mlp", "popsan"])
