@@ -229,19 +229,19 @@ def main(argv: list[str]) -> int:
         if not tags:
             raise SystemExit(f"curves: found no training scalars in {', '.join(paths.values())}")
     runs = select_tags(everything, tags)
+    if reach is not None:
+        select_tags(everything, (reach[0],))  # a clear error if no run holds it, before anything is written
     if out is not None:
         plot(runs, out, title, smooth, tags)
-        if csv_path:
-            write_csv(runs, csv_path)
-        print(f"wrote {out}" + (f" and {csv_path}" if csv_path else ""))
-    elif csv_path:
+    if csv_path:
         write_csv(runs, csv_path)
-        print(f"wrote {csv_path}")
+    written = [path for path in (out, csv_path) if path]
+    if written:
+        print("wrote " + " and ".join(written))
     if table is not None:
         print(markdown_table(runs, tags, table))
     if reach is not None:
         tag, op, value = reach
-        select_tags(everything, (tag,))  # a clear error if no run holds it
         for label, series in everything.items():
             it = first_reaching(series.get(tag, []), op, value, smooth)
             where = f"iteration {it}" if it is not None else "not reached"
