@@ -110,21 +110,28 @@ def raw_physics_stepper(env, torque_pool=None, state_pool=None):
 
 def constraint_rows_report(env, step, samples: int = 8) -> str | None:
     """How full MuJoCo Warp's constraint rows and contact slots run over `samples` env steps (host reads
-    after each step, outside the timings); None on C MuJoCo. Rows past njmax are dropped by the solver:
-    the contacts behind them do not push back, so this is the line to read when it warns of an overflow."""
+    after each step, outside the timings), and how many solver iterations the last substep took; None on C
+    MuJoCo. Rows past njmax are dropped by the solver: the contacts behind them do not push back, so this is
+    the line to read when it warns of an overflow. Under a CUDA graph the solver iterates until the slowest
+    env has converged, so the maximum iteration count, not the mean, is what a step costs."""
     data = getattr(env.solver, "mjw_data", None)
     if env.backend != "warp" or data is None or not hasattr(data, "nefc"):
         return None
-    rows, contacts = [], []
+    rows, contacts, iters = [], [], []
     for _ in range(samples):
         step()
         rows.append(data.nefc.numpy().copy())
         contacts.append(int(data.nacon.numpy()[0]))
-    rows = np.stack(rows)
+        iters.append(data.solver_niter.numpy().copy())
+    rows, iters = np.stack(rows), np.stack(iters)
     over = int((rows > data.njmax).any(axis=0).sum())
+    limit = env.solver.mjw_model.opt.iterations
     return (f"constraint rows per env ({samples} steps): max {int(rows.max())}, 99th percentile "
             f"{np.percentile(rows, 99):.0f}, mean {rows.mean():.1f} of njmax {data.njmax}; envs over it: {over} of "
-            f"{rows.shape[1]}; contacts in use: max {max(contacts):,} of {data.naconmax:,}")
+            f"{rows.shape[1]}; contacts in use: max {max(contacts):,} of {data.naconmax:,}\n"
+            f"solver iterations per env (last substep): max {int(iters.max())}, 99th percentile "
+            f"{np.percentile(iters, 99):.0f}, mean {iters.mean():.2f} of at most {limit}; slowest env per step: "
+            f"mean {iters.max(axis=1).mean():.1f}")
 
 
 def main(argv: list[str]) -> int:

@@ -632,3 +632,5 @@ def test_a1_stands_on_the_heightfield_with_newton_contacts():
     line = constraint_rows_report(e, lambda: e.step(zeros), samples=2)
     most, limit = re.search(r"max (\d+), .* of njmax (\d+); envs over it: 0 of 2", line).groups()
     assert 12 <= int(most) < int(limit)  # four feet, three rows each at least, well inside the solver's rows
+    iters, cap = re.search(r"solver iterations per env \(last substep\): max (\d+), .* of at most (\d+)", line).groups()
+    assert 1 <= int(iters) < int(cap)  # standing still: the Newton solver converges in a few iterations
