@@ -41,6 +41,16 @@ def parse_options(argv: list[str], defaults: dict) -> tuple[dict, dict]:
     return opts, overrides
 
 
+def task_cfg(tool: str, task: str, overrides: dict):
+    """`tasks.get_cfg(task, **overrides)`, or a one-line exit that names what was wrong (an unknown task, an
+    unknown or badly typed override, a value the config refuses) instead of a traceback: these are the user's
+    arguments, and nothing has been built yet."""
+    try:
+        return tasks.get_cfg(task, **overrides)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise SystemExit(f"{tool}: {exc.args[0] if exc.args else exc}") from None
+
+
 def float_list(value) -> list[float]:
     """A comma-separated option as floats: parse_options turns "1e-4" into a float and "0,1e-4" into a tuple."""
     return [float(x) for x in (value if isinstance(value, tuple | list) else str(value).split(","))]
@@ -138,8 +148,9 @@ def main(argv: list[str]) -> int:
     opts, overrides = _parse(argv)
     n, steps, warmup = int(opts["num_envs"]), int(opts["steps"]), int(opts["warmup"])
     t0 = time.perf_counter()
+    cfg = task_cfg("profile env", str(opts["task"]), {"env.num_envs": n, **overrides})
     print(f"# building {opts['task']} with {n} envs ...", flush=True)
-    env = tasks.make(opts["task"], num_envs=n, device=opts["device"], **overrides)
+    env = tasks.LocomotionEnv(cfg, device=opts["device"])
     build_s = time.perf_counter() - t0
     print(f"# built in {build_s:.1f} s (model, solver, kernel compiles, CUDA graph capture); warming up", flush=True)
     dev = env.wp_device

@@ -17,7 +17,7 @@ import time
 import torch
 import warp as wp
 
-from .benchmark import parse_options
+from .benchmark import parse_options, task_cfg
 
 STATIC_MODULES = (
     "warp_snn.encoder_kernels",
@@ -90,6 +90,9 @@ def main(argv: list[str]) -> int:
 
     opts, overrides = parse_options(argv, {"task": "a1", "num_envs": 4096, "arch": 90, "steps": 2})
     tasks_to_do = str(opts["task"]).split(",")
+    # every task's config first: a bad name or override stops the tool before minutes of compiling
+    cfgs = {task: task_cfg("precompile", task, {"env.num_envs": int(opts["num_envs"]), "sim.backend": "warp",
+                                                **overrides}) for task in tasks_to_do}
     arch = int(opts["arch"])
     wp.init()
     print(f"# kernel cache: {wp.config.kernel_cache_dir}; arch sm_{arch}", flush=True)
@@ -101,7 +104,7 @@ def main(argv: list[str]) -> int:
     for task in tasks_to_do:
         t0 = time.perf_counter()
         with LaunchRecorder() as rec:
-            env = tasks.make(task, num_envs=int(opts["num_envs"]), device="cpu", **{"sim.backend": "warp", **overrides})
+            env = tasks.LocomotionEnv(cfgs[task], device="cpu")
             env.reset()
             actions = torch.zeros(env.num_envs, env.num_actions)
             for _ in range(int(opts["steps"])):

@@ -16,7 +16,7 @@ import time
 import torch
 import warp as wp
 
-from .cli import parse_train_args
+from .cli import ConfigError, parse_train_args
 from .env import LocomotionEnv
 from .trainer import Trainer
 
@@ -100,7 +100,10 @@ def main(argv: list[str]) -> int:
     results = {}
     env = None
     for actor in opts["actors"].split(","):
-        train, task = parse_train_args([*rest, f"actor={actor}", "max_iterations=1000000"])
+        try:
+            train, task = parse_train_args([*rest, f"actor={actor}", "max_iterations=1000000"])
+        except ConfigError as exc:
+            raise SystemExit(f"profile train: {exc}") from None
         if env is None:
             env = LocomotionEnv(task, device=train.device)
         name = torch.cuda.get_device_name(train.device) if train.device.startswith("cuda") else "CPU"

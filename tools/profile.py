@@ -34,6 +34,9 @@ def main(argv: list[str]) -> int:
         print(f"unknown subcommand {name!r}; choose one of {', '.join(SUBCOMMANDS)}", file=sys.stderr)
         return 2
     module = importlib.import_module(SUBCOMMANDS[name])
+    if any(arg in ("-h", "--help") for arg in rest):
+        print(module.__doc__)  # each subcommand's options are its module's docstring
+        return 0
     return int(module.main(rest) or 0)
 
 

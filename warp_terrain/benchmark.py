@@ -46,7 +46,10 @@ def _fmt(seconds: float) -> str:
 
 
 def main(argv: list[str]) -> int:
-    cfg, extra = cfg_from_overrides(list(argv), extras=EXTRAS)
+    try:
+        cfg, extra = cfg_from_overrides(list(argv), extras=EXTRAS)
+    except ValueError as exc:
+        raise SystemExit(f"profile terrain: {exc}") from None
     wp.config.quiet = True
     wp.init()
     device = wp.get_device(extra.get("device", "cuda:0" if wp.is_cuda_available() else "cpu"))

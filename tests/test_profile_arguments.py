@@ -1,0 +1,49 @@
+"""tools/profile.py and tools/precompile.py: bad arguments end in one line naming them, `--help` lists the options.
+
+Every subcommand parses its own arguments; these are the ones that build a task or terrain config from them, where
+an unknown task or key used to surface as a traceback from deep inside the config code.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.mark.parametrize(
+    "module, argv, named",
+    [
+        ("tasks.benchmark", ["num_envs=2", "bogus=1"], "unknown override key 'bogus'"),
+        ("tasks.benchmark", ["task=a2"], "unknown task 'a2'"),
+        ("tasks.benchmark", ["sim.use_cuda_graph=3.5"], "'sim.use_cuda_graph' expects a bool"),
+        ("tasks.benchmark", ["sim.decimation=0"], "sim.decimation must be an int >= 1"),
+        ("tasks.precompile", ["task=a1,zzz"], "unknown task 'zzz'"),
+        ("tasks.train_benchmark", ["bogus=1"], "unknown key 'bogus'"),
+        ("warp_terrain.benchmark", ["bogus=1"], "unknown option 'bogus'"),
+        ("warp_snn.benchmark", ["bogus=1"], "unknown option 'bogus=1'"),
+    ],
+)
+def test_bad_arguments_exit_with_one_line_naming_them(module, argv, named):
+    with pytest.raises(SystemExit) as exc:
+        importlib.import_module(module).main(argv)
+    message = str(exc.value.code)
+    assert named in message and "\n" not in message
+
+
+def _profile(*argv):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "tools", "profile.py"), *argv], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_dispatcher_help_and_errors():
+    shown = _profile("env", "--help")
+    assert shown.returncode == 0 and "Env throughput" in shown.stdout and "num_envs" in shown.stdout
+    refused = _profile("train", "task=a1", "bogus=1")
+    assert refused.returncode != 0 and "Traceback" not in refused.stderr
+    assert "profile train: unknown key 'bogus'" in refused.stderr
