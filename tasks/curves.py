@@ -195,6 +195,9 @@ def write_csv(runs: dict[str, dict], path: str) -> None:
 def main(argv: list[str]) -> int:
     out, csv_path, title, smooth, tags, paths = None, None, "", 1, DEFAULT_TAGS, {}
     table, reach = None, None
+    if any(arg in ("-h", "--help") for arg in argv):
+        print(__doc__)
+        return 0
     for arg in argv:
         key, sep, value = arg.partition("=")
         if not sep:

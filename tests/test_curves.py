@@ -54,6 +54,11 @@ def test_missing_run_is_a_clear_error(tmp_path):
         curves.main([f"out={tmp_path / 'c.png'}", f"x={empty}"])
 
 
+def test_help_prints_the_options(capsys):
+    assert curves.main(["--help"]) == 0
+    assert "table=N" in capsys.readouterr().out
+
+
 def test_csv_run_of_an_earlier_plot_and_smoothing(tmp_path):
     log = tmp_path / "train.log"
     log.write_text(LOG)

@@ -30,7 +30,7 @@ def test_heightfield_mesh_matches_heights():
     assert v2.shape == (2 * 3, 3)  # rows 0, 2; columns 0, 2, 3 (the last one is kept)
 
 
-def test_tool_preview_and_usd(tmp_path):
+def test_tool_preview_and_usd(tmp_path, capsys):
     tool = load_tool("terrain")
     png, usda = str(tmp_path / "grid.png"), str(tmp_path / "grid.usda")
     args = ["num_rows=2", "num_cols=3", "tile_length=4", "tile_width=4", "border=2", "platform_size=1",
@@ -53,8 +53,11 @@ def test_tool_preview_and_usd(tmp_path):
     assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z
     assert len(mesh.GetFaceVertexCountsAttr().Get()) == 2 * (h.shape[0] - 1) * (h.shape[1] - 1)
     assert tool.main(["preview"]) == 2  # usage
-    with pytest.raises(ValueError, match="unknown option"):
-        tool.main(["preview", png, "rows=3"])
+    assert tool.main(["--help"]) == 0
+    assert tool.main(["bogus=1", png]) == 2
+    assert tool.main(["preview", png, "rows=3"]) == 2
+    err = capsys.readouterr().err
+    assert "no output path" in err and "unknown command 'bogus=1'" in err and "unknown option 'rows'" in err
 
 
 def test_benchmark_runs(capsys):

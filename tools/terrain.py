@@ -19,9 +19,14 @@ EXTRAS = ("device", "keep_border", "stride", "dpi")
 
 
 def main(argv: list[str]) -> int:
+    if argv and argv[0] in ("-h", "--help"):
+        print(__doc__)
+        return 0
     if len(argv) < 2 or argv[0] not in ("preview", "usd"):
         print(__doc__)
-        return 0 if argv and argv[0] in ("-h", "--help") else 2
+        what = f"unknown command {argv[0]!r}" if argv and argv[0] not in ("preview", "usd") else "no output path"
+        print(f"terrain.py: error: {what}; usage above", file=sys.stderr)
+        return 2
     import warp as wp
 
     from warp_terrain import Terrain
@@ -29,7 +34,11 @@ def main(argv: list[str]) -> int:
     from warp_terrain.export import render_preview, write_usd
 
     command, path = argv[0], argv[1]
-    cfg, extra = cfg_from_overrides(argv[2:], extras=EXTRAS)
+    try:
+        cfg, extra = cfg_from_overrides(argv[2:], extras=EXTRAS)
+    except ValueError as exc:
+        print(f"terrain.py: error: {exc}", file=sys.stderr)
+        return 2
     wp.config.quiet = True
     terrain = Terrain(cfg, device=extra.get("device", "cpu"))
     keep = float(extra.get("keep_border", 1.0))
