@@ -72,6 +72,8 @@ def load_resume(target: str, map_location: str | torch.device | None = "cpu") ->
     """
     if os.path.isfile(target):
         return target, load(target, map_location)
+    if not os.path.exists(target):
+        raise CheckpointError(f"{target!r} does not exist (neither a checkpoint file nor a run directory)")
     found = list_checkpoints(target)
     if not found:
         raise CheckpointError(f"run directory {target!r} holds no model_<iteration>.pt checkpoint")

@@ -242,6 +242,7 @@ def test_play_sweep_errors(run_dir, extra, message, capsys):
     (["actor=lstm"], "actor must be one of"),
     (["max_iterations"], "key=value"),
     (["policy.surrogate_half_width=0"], "policy.surrogate_half_width must be > 0"),
+    (["resume=/no/such/model_3.pt"], "'/no/such/model_3.pt' does not exist (neither a checkpoint file nor a run"),
 ])
 def test_override_errors_exit_nonzero_with_clear_message(argv, message, capsys):
     assert load_tool("train").main(argv) == 2
