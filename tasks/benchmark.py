@@ -148,7 +148,7 @@ def main(argv: list[str]) -> int:
     opts, overrides = _parse(argv)
     n, steps, warmup = int(opts["num_envs"]), int(opts["steps"]), int(opts["warmup"])
     t0 = time.perf_counter()
-    cfg = task_cfg("profile env", str(opts["task"]), {"env.num_envs": n, **overrides})
+    cfg = task_cfg("profile env", str(opts["task"]), {**overrides, "env.num_envs": n})
     print(f"# building {opts['task']} with {n} envs ...", flush=True)
     env = tasks.LocomotionEnv(cfg, device=opts["device"])
     build_s = time.perf_counter() - t0

@@ -91,8 +91,8 @@ def main(argv: list[str]) -> int:
     opts, overrides = parse_options(argv, {"task": "a1", "num_envs": 4096, "arch": 90, "steps": 2})
     tasks_to_do = str(opts["task"]).split(",")
     # every task's config first: a bad name or override stops the tool before minutes of compiling
-    cfgs = {task: task_cfg("precompile", task, {"env.num_envs": int(opts["num_envs"]), "sim.backend": "warp",
-                                                **overrides}) for task in tasks_to_do}
+    cfgs = {task: task_cfg("precompile", task, {"sim.backend": "warp", **overrides,
+                                                "env.num_envs": int(opts["num_envs"])}) for task in tasks_to_do}
     arch = int(opts["arch"])
     wp.init()
     print(f"# kernel cache: {wp.config.kernel_cache_dir}; arch sm_{arch}", flush=True)

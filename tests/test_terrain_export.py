@@ -58,6 +58,7 @@ def test_tool_preview_and_usd(tmp_path, capsys):
     assert tool.main(["preview", png, "rows=3"]) == 2
     err = capsys.readouterr().err
     assert "no output path" in err and "unknown command 'bogus=1'" in err and "unknown option 'rows'" in err
+    assert tool.main([]) == 2 and "no command" in capsys.readouterr().err
 
 
 def test_benchmark_runs(capsys):

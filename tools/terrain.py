@@ -16,15 +16,17 @@ import sys
 import _bootstrap  # noqa: F401
 
 EXTRAS = ("device", "keep_border", "stride", "dpi")
+COMMANDS = ("preview", "usd")
 
 
 def main(argv: list[str]) -> int:
     if argv and argv[0] in ("-h", "--help"):
         print(__doc__)
         return 0
-    if len(argv) < 2 or argv[0] not in ("preview", "usd"):
+    if len(argv) < 2 or argv[0] not in COMMANDS:
         print(__doc__)
-        what = f"unknown command {argv[0]!r}" if argv and argv[0] not in ("preview", "usd") else "no output path"
+        what = ("no command" if not argv else f"unknown command {argv[0]!r}" if argv[0] not in COMMANDS
+                else "no output path")
         print(f"terrain.py: error: {what}; usage above", file=sys.stderr)
         return 2
     import warp as wp
