@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 
 import numpy as np
 import torch
@@ -43,6 +42,7 @@ from . import observations as obs_mod
 from . import rewards as rew_mod
 from .config import LocomotionCfg
 from .direction_tracking import direction_tracking
+from .env_build import build_ground, build_solver, randomize_domain
 from .env_kernels import (
     pd_torque_kernel,
     process_actions_kernel,
@@ -52,7 +52,6 @@ from .env_kernels import (
     termination_kernel,
 )
 from .robots import RobotInfo, build_robot
-from .shared_world_solver import SharedWorldSolverMuJoCo
 
 MAX_ABS_STATE = 1.0e4  # states beyond this (m, m/s, rad/s) count as diverged
 
@@ -64,15 +63,6 @@ def default_device() -> str:
 def _seed_mix(seed: int, stream: int, counter: int) -> int:
     # distinct, reproducible int32 seeds per (seed, random stream, step)
     return (seed * 1_000_003 + stream * 7_919 + counter * 104_729) & 0x7FFFFFFF
-
-
-def constraint_rows(cone: str, nconmax: int, dofs: int, condim: int = 3) -> int:
-    """Constraint rows per env that hold every contact slot and a limit on every joint.
-
-    MuJoCo Warp's own guess without a heightfield is 64 rows, 16 pyramidal contacts: a humanoid's two
-    box feet and a joint limit overflow it, and the dropped rows let bodies sink into the ground."""
-    per_contact = condim if cone == "elliptic" else 2 * (condim - 1)
-    return per_contact * nconmax + dofs
 
 
 class LocomotionEnv:
@@ -120,45 +110,10 @@ class LocomotionEnv:
         self.body_names = list(info.body_names)
 
         # terrain and env origins
-        self.terrain = self.scanner = self.curriculum = None
-        measure = cfg.terrain.measure_heights and cfg.terrain.mesh_type == "heightfield"
-        if cfg.terrain.mesh_type == "heightfield":
-            from warp_terrain import HeightScanner, Terrain, TerrainCurriculum  # noqa: PLC0415
-            from warp_terrain import TerrainCfg as WTCfg  # noqa: PLC0415
-
-            tcfg = WTCfg(
-                mesh_type="heightfield",
-                num_rows=cfg.terrain.num_rows,
-                num_cols=cfg.terrain.num_cols,
-                curriculum=cfg.terrain.curriculum,
-                seed=cfg.env.seed,
-                **cfg.terrain.params,
-            )
-            self.terrain = Terrain(tcfg, device=self.wp_device)
-            self.curriculum = TerrainCurriculum(
-                self.terrain,
-                n,
-                device=self.torch_device,
-                curriculum=cfg.terrain.curriculum,
-                max_init_level=cfg.terrain.max_init_terrain_level,
-                seed=cfg.env.seed,
-            )
-            origins = self.curriculum.env_origins
-            if measure:
-                o = cfg.observations
-                self.scanner = HeightScanner(self.terrain, n, device=self.device,
-                                             x_points=o.height_points_x, y_points=o.height_points_y)
-            self.xy_range = cfg.init_state.xy_offset_range
-        else:
-            s = cfg.sim.env_spacing
-            cols = max(1, int(math.floor(math.sqrt(n))))
-            idx = np.arange(n)
-            origins = np.zeros((n, 3), np.float32)
-            origins[:, 0] = s * (idx // cols)
-            origins[:, 1] = s * (idx % cols)
-            origins = torch.from_numpy(origins).to(self.torch_device)
-            self.xy_range = 0.0  # legged_gym: no xy offset on a plane
-        self.env_origins = origins
+        setup = build_ground(cfg, n, self.wp_device, self.torch_device)
+        self.terrain, self.curriculum, self.scanner = setup.terrain, setup.curriculum, setup.scanner
+        self.env_origins = origins = setup.origins
+        self.xy_range = setup.xy_range
         self.num_heights = self.scanner.num_points if self.scanner is not None else 0
 
         # replicate; one world per env on MuJoCo Warp, one shared world for C MuJoCo
@@ -191,65 +146,10 @@ class LocomotionEnv:
         if model.joint_coord_count != n * info.coords_per_env or model.body_count != n * info.bodies_per_env:
             raise RuntimeError("unexpected model layout after replication")
 
-        # domain randomisation of friction and base mass (once, at creation, like legged_gym)
-        rng = np.random.default_rng(self.seed)
-        dr = cfg.domain_rand
-        friction = np.full(n, cfg.terrain.friction, np.float32)
-        if dr.randomize_friction:
-            friction = rng.uniform(*dr.friction_range, size=n).astype(np.float32)
-        added_mass = np.zeros(n, np.float32)
-        if dr.randomize_base_mass:
-            added_mass = rng.uniform(*dr.added_mass_range, size=n).astype(np.float32)
-        mu = model.shape_material_mu.numpy()
-        mu[: self._robot_shape_count] = np.repeat(friction, info.shapes_per_env)
-        model.shape_material_mu.assign(mu)
-        # MuJoCo combines geom frictions by max; priority makes the robot's own friction apply
-        prio = getattr(getattr(model, "mujoco", None), "geom_priority", None)
-        if prio is not None:
-            pr = prio.numpy()
-            pr[: self._robot_shape_count] = 1
-            prio.assign(pr)
-        if dr.randomize_base_mass:
-            mass = model.body_mass.numpy()
-            base_ids = np.arange(n) * info.bodies_per_env + info.base_body
-            mass[base_ids] += added_mass
-            model.body_mass.assign(mass)
-            inv = model.body_inv_mass.numpy()
-            inv[base_ids] = 1.0 / mass[base_ids]
-            model.body_inv_mass.assign(inv)
-        strength = np.ones((n, self.num_actions), np.float32)
-        if dr.randomize_motor_strength:  # drawn last: the other draws stay those of a run without it
-            strength = rng.uniform(*dr.motor_strength_range, size=strength.shape).astype(np.float32)
-        self.friction = wp.array(friction, dtype=float)
-        self.added_mass = wp.array(added_mass, dtype=float)
-        self.motor_strength = wp.array(strength, dtype=float)
-
-        sim = cfg.sim
-        contacts = sim.contacts
-        if contacts == "auto":
-            contacts = "newton" if self.backend == "warp" and self.terrain is not None else "mujoco"
-        if contacts == "newton" and self.backend != "warp":
-            raise ValueError("sim.contacts='newton' needs the MuJoCo Warp backend (sim.backend 'warp' or 'auto' on CUDA)")
-        self.newton_contacts = contacts == "newton"
-        kwargs = dict(
-            use_mujoco_cpu=self.backend == "mujoco_cpu",
-            use_mujoco_contacts=not self.newton_contacts,
-            separate_worlds=separate,
-            nconmax=sim.nconmax * (1 if separate else n),
-            cone=sim.cone,
-        )
-        njmax = sim.njmax if sim.njmax is not None else constraint_rows(sim.cone, sim.nconmax, model.joint_dof_count // n)
-        kwargs["njmax"] = njmax * (1 if separate else n)
-        if sim.iterations is not None:
-            kwargs["iterations"] = sim.iterations
-        if sim.ls_iterations is not None:
-            kwargs["ls_iterations"] = sim.ls_iterations
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message=".*nconmax.*")
-            warnings.filterwarnings("ignore", message=".*njmax.*")
-            solver_cls = newton.solvers.SolverMuJoCo if separate else SharedWorldSolverMuJoCo
-            self.solver = solver_cls(model, **kwargs)
-        self.solver.notify_model_changed(newton.ModelFlags.SHAPE_PROPERTIES | newton.ModelFlags.BODY_INERTIAL_PROPERTIES)
+        # domain randomisation of friction and base mass (written into the model) and motor strengths
+        self.friction, self.added_mass, self.motor_strength = randomize_domain(
+            model, cfg, info, n, self._robot_shape_count, self.seed)
+        self.solver, self.newton_contacts = build_solver(model, cfg, self.backend, separate, n, self.terrain is not None)
         self.state = model.state()
         self.control = model.control()
         newton.eval_fk(model, self.state.joint_q, self.state.joint_qd, self.state)
@@ -266,7 +166,7 @@ class LocomotionEnv:
         self.contact_sensor = SensorContact(model, sensing_bodies=sensing, request_contact_attributes=False)
         if self.newton_contacts:
             # one contact buffer of the solver's capacity (nconmax per env): the conversion keeps at most that many
-            self.collision = newton.CollisionPipeline(model, rigid_contact_max=sim.nconmax * n)
+            self.collision = newton.CollisionPipeline(model, rigid_contact_max=cfg.sim.nconmax * n)
             self.contacts = self.collision.contacts()
         else:
             self.collision = None

@@ -562,7 +562,7 @@ def test_cuda_step_is_graphed_and_never_synchronises(task):
 @pytest.mark.parametrize("task", ["humanoid", "a1"])
 def test_mujoco_warp_has_a_constraint_row_for_every_contact_slot(task):
     """MuJoCo Warp's default (64 rows without a heightfield) overflowed for the humanoid on the GPU."""
-    from tasks.env import constraint_rows
+    from tasks.env_build import constraint_rows
     from tasks.precompile import LaunchRecorder
 
     over = {"terrain.num_rows": 2, "terrain.num_cols": 2, "terrain.max_init_terrain_level": 1} if task == "a1" else {}
