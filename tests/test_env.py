@@ -1,5 +1,6 @@
 """LocomotionEnv on the CPU (C MuJoCo backend, a few envs): layout, physics, rewards, resets, rsl-rl."""
 
+import copy
 import math
 import re
 import warnings
@@ -534,6 +535,29 @@ def test_domain_randomization_reaches_mujoco():
     base_mass = 6.0 + 0.001  # A1 trunk + imu link
     np.testing.assert_allclose(np.sort(m.body_mass[m.body_mass > 5.0]), np.sort(base_mass + added), rtol=1e-5)
     assert float(e.get_observations()["critic"][0, 49]) == pytest.approx(added[0])
+
+
+def test_motor_strength_draws_leave_friction_and_mass_draws_as_they_were():
+    """randomize_domain draws motor strengths last, so turning them on keeps a run's frictions and masses."""
+    from tasks.env_build import randomize_domain
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        e = tasks.make("a1_flat", num_envs=3, device="cpu")
+    draws = {}
+    for strength in (False, True):
+        cfg = copy.deepcopy(e.cfg)
+        dr = cfg.domain_rand
+        dr.randomize_friction = dr.randomize_base_mass = True
+        dr.randomize_motor_strength = strength
+        dr.motor_strength_range = (0.8, 1.2)
+        with wp.ScopedDevice("cpu"):
+            draws[strength] = [wp.to_torch(a).numpy().copy() for a in
+                               randomize_domain(e.model, cfg, e.robot, 3, e._robot_shape_count, seed=11)]
+    np.testing.assert_array_equal(draws[False][0], draws[True][0])  # friction
+    np.testing.assert_array_equal(draws[False][1], draws[True][1])  # added base mass
+    assert (draws[False][2] == 1.0).all() and not (draws[True][2] == 1.0).all()
+    assert ((draws[True][2] >= 0.8) & (draws[True][2] <= 1.2)).all()
 
 
 @pytest.mark.skipif(not wp.is_cuda_available(), reason="needs CUDA")
