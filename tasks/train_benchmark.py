@@ -126,6 +126,7 @@ def main(argv: list[str]) -> int:
         results[actor] = (per_it, fps)
         how = "".join(f", {flag}" for flag in ("graph_training", "backward_tf32", "weight_tf32")
                       if actor == "popsan" and getattr(train.policy, flag))
+        how += f", frozen {list(train.policy.frozen)}" if train.policy.frozen else ""
         print(f"# {train.task}, {env.num_envs} envs, actor {actor}, T={train.timesteps}{how}, on {name}: "
               f"{iterations} iterations of {steps} steps")
         print(f"  per iteration {per_it * 1e3:.1f} ms = collection {collect / iterations * 1e3:.1f} ms "

@@ -99,6 +99,20 @@ def test_graph_training_without_cuda_runs_eagerly():
     _assert_same(graphed, eager)
 
 
+def test_readout_only_training_runs_eagerly():
+    """With only the decoder trainable (`policy.frozen=[encoder,synapses]`) the eager backward is the readout's
+    alone, so no graph is captured; training a synapse again captures one."""
+    model = _graphed(randomised_popsan(9, 4, (32, 16), 5, "cpu", seed=7))
+    obs, weights = torch.randn(33, 9) * 2, torch.randn(33, 4)
+    for name, param in model.named_parameters():
+        param.requires_grad_(name.startswith("decoder_"))
+    (model(obs) * weights).sum().backward()
+    assert len(model._training_graphs) == 0 and model.decoder_weight.grad is not None
+    model.synapses[1].weight.requires_grad_(True)
+    (model(obs) * weights).sum().backward()
+    assert len(model._training_graphs) == 1
+
+
 def test_benchmark_mismatch_check_of_the_graphs_reads_zero_when_they_agree():
     from warp_snn.benchmark import graph_mismatch
 

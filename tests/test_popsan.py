@@ -283,6 +283,37 @@ def test_backward_gets_no_zero_gradients_for_the_spike_outputs():
     assert "aten::zeros" not in names and "aten::zero_" not in names
 
 
+@pytest.mark.parametrize("hidden", [(32, 16), ()])
+def test_readout_only_backward_skips_the_spiking_layers(hidden, monkeypatch):
+    """With only the decoder trainable (`policy.frozen=[encoder,synapses]`) the backward is the readout's
+    alone: the same decoder gradients as the full backward's, no kernel launched, no voltages kept."""
+    import warp_snn.network as network
+
+    model = randomised_popsan(9, 4, hidden, 5, "cpu", seed=3)
+    model.backend = "warp"
+    obs = torch.randn(65, 9)
+    weights = torch.linspace(-1, 1, 4)
+    decoder = [model.decoder_weight, model.decoder_bias]
+    full = torch.autograd.grad((model(obs) * weights).sum(), decoder)
+    for name, param in model.named_parameters():
+        param.requires_grad_(name.startswith("decoder_"))
+    launched, stored = [], []
+    real_launch, real_forward = network.launch, network.network_forward
+    monkeypatch.setattr(network, "launch", lambda kernel, *a, **k: (launched.append(kernel), real_launch(kernel, *a, **k)))
+    monkeypatch.setattr(network, "network_forward",
+                        lambda *a, store: (stored.append(store), real_forward(*a, store=store))[1])
+    action = model(obs)
+    forward_launches = len(launched)
+    readout = torch.autograd.grad((action * weights).sum(), decoder)
+    assert stored == [False] and forward_launches > 0 and len(launched) == forward_launches
+    for g, g_full, name in zip(readout, full, ("decoder_weight", "decoder_bias")):
+        torch.testing.assert_close(g, g_full, rtol=1e-6, atol=1e-7, msg=name)
+    # and a trainable synapse brings the whole backward back
+    model.synapses[0].weight.requires_grad_(True)
+    torch.autograd.grad((model(obs) * weights).sum(), model.synapses[0].weight)
+    assert stored[-1] is True and len(launched) > 2 * forward_launches
+
+
 @pytest.mark.parametrize("device", devices())
 def test_backward_tf32_keeps_the_forward_and_bounds_the_gradient_error(device):
     """`backward_tf32` changes only the backward's products: the same actions; gradients identical on the CPU

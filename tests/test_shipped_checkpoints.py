@@ -14,7 +14,11 @@ shows here first, CPU.
 - `a1_rough_mlp_h100_1500.pt`: the A1-rough MLP trained 1500 iterations on an H100 from terrain level 0
   (`terrain.max_init_terrain_level=0`; docs/benchmarks.md, 2026-12-15 late morning), mean level 5.2 at the end,
   the teacher for a rough-terrain PopSAN. It walks backward, sideways and turns, but not straight forward (so
-  the test holds it to what it does)."""
+  the test holds it to what it does);
+- `a1_rough_popsan_h100_readout_ppo_652.pt`: **a spiking A1-rough policy** (PopSAN (512, 256, 128), T = 5, 235
+  observations): distilled from that MLP at 4096 envs on an H100 (100 + 500 iterations), then 652 PPO iterations
+  on its readout alone (`policy.frozen=[encoder,synapses]`, 144 of its 1.39 M parameters), mean terrain level
+  4.74 at the end (docs/benchmarks.md, 2026-12-21 late evening). It inherits the teacher's forward hole."""
 
 from __future__ import annotations
 
@@ -52,9 +56,15 @@ def test_the_shipped_policies_walk(name, command):
     assert abs(row.vx - command[0]) < 0.15 and abs(row.vy - command[1]) < 0.15
 
 
+ROUGH = {"a1_rough_mlp_h100_1500.pt": ("mlp", 1500), "a1_rough_popsan_h100_readout_ppo_652.pt": ("popsan", 652)}
+
+
 @pytest.mark.parametrize("command", [[-0.8, 0.0, 0.0], [0.0, 0.5, 0.0]])
-def test_the_shipped_rough_policy_walks_a_level_3_tile(command):
-    row = shipped_response("a1_rough_mlp_h100_1500.pt", ("a1", "mlp", 1500), command, terrain_level=3)
+@pytest.mark.parametrize("name", sorted(ROUGH))
+def test_the_shipped_rough_policies_walk_a_level_3_tile(name, command):
+    row = shipped_response(name, ("a1", *ROUGH[name]), command, terrain_level=3)
     assert row.resets == 0
-    assert row.tracking_lin_vel > 0.8  # measured 0.92-0.97 in 8-env sweeps on levels 0, 3, 5 (2026-12-15)
+    # measured 0.92-0.97 (MLP, 8-env sweeps on levels 0, 3, 5, 2026-12-15) and 0.89-0.97 (PopSAN, levels 2, 4, 6,
+    # 2026-12-21)
+    assert row.tracking_lin_vel > 0.8
     assert abs(row.vx - command[0]) < 0.2 and abs(row.vy - command[1]) < 0.2

@@ -118,6 +118,13 @@ def network_forward(obs, mean, std, decoder_weight, decoder_bias, spec: NetworkS
                         tuple(layer_params), tuple(stacked) if spec.split or spec.weight_tf32 else ())
 
 
+def spiking_grads(needs) -> bool:
+    """Whether any input but the decoder's (`needs` as `ctx.needs_input_grad` of `_PopSANNetwork.forward`)
+    wants a gradient: only then does the backward run through the LIF layers and the encoder, and the forward
+    keep the voltages for it."""
+    return any(needs[:3]) or any(needs[7:])
+
+
 def network_backward(state: NetworkState, grad_action: torch.Tensor, spec: NetworkSpec, needs) -> tuple:
     """Gradients (obs, mean, std, decoder weight, decoder bias, W_1, b_1, ..., W_L, b_L) from dL/d(action);
     `needs[i]` says whether input i of `_PopSANNetwork.forward` wants one (None where not)."""
@@ -133,6 +140,8 @@ def network_backward(state: NetworkState, grad_action: torch.Tensor, spec: Netwo
     g_a = grad_action * (1.0 - action * action) if spec.decoder_tanh else grad_action
     grad_dec_w = torch.einsum("ba,bap->ap", g_a, rates.view(batch, act_dim, -1)) if needs[3] else None
     grad_dec_b = g_a.sum(dim=0) if needs[4] else None
+    if not spiking_grads(needs):  # the readout alone (policy.frozen=[encoder,synapses]): no pass through time
+        return (None, None, None, grad_dec_w, grad_dec_b, *([None] * len(params)))
 
     width = params[2 * (n - 1)].shape[0]
     grad_currents = _empty((t_steps * batch, width), obs)
@@ -196,7 +205,7 @@ class _PopSANNetwork(torch.autograd.Function):
     def forward(ctx, obs, mean, std, decoder_weight, decoder_bias, spec: NetworkSpec, stacked, *layer_params):
         """`layer_params` = W_1, b_1, ..., W_L, b_L; `stacked[l]` = [W_hi; W_lo] of layer l when split."""
         state = network_forward(obs, mean, std, decoder_weight, decoder_bias, spec, stacked, layer_params,
-                                store=any(ctx.needs_input_grad))
+                                store=spiking_grads(ctx.needs_input_grad))
         ctx.spec = spec
         ctx.n_layers = len(layer_params) // 2
         # the spike outputs never get gradients: without this autograd would hand backward a zero tensor of

@@ -40,8 +40,9 @@ R=/root/runs  # outside $OUT: what comes back must lie at most a folder deep, so
 # strengths; 2026-12-15, replacing kl_coef 0.3, since on the bandit no penalty changed the ratio of learning to
 # jitter). The rough runs (1500
 # iterations each: Cassie, ANYmal-C, the A1-rough MLP) need a lease of their own, with their checkpoints kept.
-# RUNS_OVERRIDE (same format) replaces the list for one call. `init=@<name>` in a run's arguments starts it
-# once the run <name> above it has ended (e.g. a PPO fine-tune of a distillation), from that run's folder.
+# RUNS_OVERRIDE (same format) replaces the list for one call. `init=@<name>` (or `teacher=@<name>`) in a run's
+# arguments starts it once the run <name> above it has ended (e.g. a PPO fine-tune of a distillation, or a
+# distillation from an MLP still training), from that run's folder.
 RUNS="a1_flat_mlp|a1_flat|actor=mlp max_iterations=500
 a1_flat_popsan_h256|a1_flat|actor=popsan max_iterations=500 policy.actor_hidden_dims=[256,256,256]
 a1_flat_popsan_kl1|a1_flat|actor=popsan max_iterations=500 ppo.kl_coef=1.0
@@ -135,12 +136,17 @@ if [ "$PHASE" = train ] || [ "$PHASE" = all ] || [ "$PHASE" = bwtrain ]; then
     if [ -n "$dir" ]; then what="resume=$dir fresh_optimizer=true $(echo $args | grep -o 'max_iterations=[0-9]*')"
     else what="task=$task num_envs=4096 save_interval=25 run_name=$name log_root=$R $args"; fi
     echo "$name: $what"
-    if [[ -z "$dir" && "$what" == *"init=@"* ]]; then
-      # init=@<run>: starts once that run of this list has ended, from its run folder, for the time left
-      dep=$(echo "$what" | grep -o 'init=@[A-Za-z0-9_]*' | cut -d@ -f2)
-      (while ! ls -d $R/$task/*_$dep >/dev/null 2>&1 || pgrep -f "run_name=$dep " >/dev/null; do sleep 5; done
-       what=${what/init=@$dep/init=$(ls -d $R/$task/*_$dep | tail -1)}; left=$((TRAIN_S - SECONDS + T0))
-       echo "$name: after $dep, $left s: $what" >> $OUT/$name.log
+    if [[ -z "$dir" && "$what" == *"=@"* ]]; then
+      # <key>=@<run> (init=, teacher=, kickstart.teacher=): starts once every such run of this list has ended
+      # (neither started afresh, run_name=<run>, nor resumed, resume=<folder>_<run>), from its run folder, for
+      # the time left
+      deps=$(echo "$what" | grep -o '=@[A-Za-z0-9_]*' | cut -d@ -f2 | sort -ru)  # longest first: no name is another's prefix
+      (for dep in $deps; do
+         while ! ls -d $R/$task/*_$dep >/dev/null 2>&1 || pgrep -f "[_=]$dep( |\$)" >/dev/null; do sleep 5; done
+       done
+       for dep in $deps; do what=${what//=@$dep/=$(ls -d $R/$task/*_$dep | tail -1)}; done
+       left=$((TRAIN_S - SECONDS + T0))
+       echo "$name: after $(echo $deps), $left s: $what" >> $OUT/$name.log
        [ $left -gt 60 ] && OMP_NUM_THREADS=2 timeout -k 30 $left python tools/train.py $what >> $OUT/$name.log 2>&1) &
       continue
     fi
