@@ -299,7 +299,8 @@ def test_readout_only_backward_skips_the_spiking_layers(hidden, monkeypatch):
         param.requires_grad_(name.startswith("decoder_"))
     launched, stored = [], []
     real_launch, real_forward = network.launch, network.network_forward
-    monkeypatch.setattr(network, "launch", lambda kernel, *a, **k: (launched.append(kernel), real_launch(kernel, *a, **k)))
+    monkeypatch.setattr(network, "launch",
+                        lambda kernel, *a, **k: (launched.append(kernel), real_launch(kernel, *a, **k)))
     monkeypatch.setattr(network, "network_forward",
                         lambda *a, store: (stored.append(store), real_forward(*a, store=store))[1])
     action = model(obs)

@@ -132,13 +132,14 @@ class PopSAN(PopulationActorBase):
 
     def _use_training_graph(self, obs: torch.Tensor) -> bool:
         on_device = obs.is_cuda or self._training_graphs.emulate  # (emulated graphs: tests on the CPU)
-        # (the captured backward runs through every layer; with the spiking part frozen the eager one is the
-        # readout's alone, cheaper than any replay)
-        spiking_trainable = any(p.requires_grad for name, p in self.named_parameters()
-                                if not name.startswith("decoder_"))
         return (self.graph_training and on_device and torch.is_grad_enabled() and not obs.requires_grad
-                and spiking_trainable and self.encoding == "deterministic" and len(self.hidden_dims) > 0
-                and not (obs.is_cuda and torch.cuda.is_current_stream_capturing()))
+                and self.encoding == "deterministic" and len(self.hidden_dims) > 0
+                and not (obs.is_cuda and torch.cuda.is_current_stream_capturing()) and self._spiking_trainable())
+
+    def _spiking_trainable(self) -> bool:
+        """Whether anything but the decoder trains: the captured backward runs through every layer, while with
+        the spiking part frozen (`policy.frozen=[encoder,synapses]`) the eager one is the readout's alone."""
+        return any(p.requires_grad for name, p in self.named_parameters() if not name.startswith("decoder_"))
 
     def _forward_torch(self, obs: torch.Tensor) -> list:
         generator = self._torch_generator() if self.encoding == "bernoulli" else None
