@@ -186,7 +186,6 @@ def init_distributed(train: TrainCfg) -> dict | None:
     return rank
 
 
-
 def set_action_std(actor, std: float) -> None:
     """Sets every action's Gaussian noise std of an rsl-rl actor (scalar or log parametrisation)."""
     distribution = actor.distribution
@@ -195,6 +194,7 @@ def set_action_std(actor, std: float) -> None:
             distribution.log_std_param.fill_(math.log(std))
         else:
             distribution.std_param.fill_(std)
+
 
 class Trainer:
     EPISODE_MEANS = ("Train/mean_reward", "Train/mean_episode_length", "Episode_Reward/")
@@ -241,8 +241,7 @@ class Trainer:
         elif train.init is not None:
             self._init_weights(train.init)
         if train.policy.frozen:
-            trained = self.alg.student if self.teacher is not None else self.alg.actor
-            frozen, total = param_groups.freeze(trained, train.policy.frozen)
+            frozen, total = param_groups.freeze(self._trained_actor, train.policy.frozen)
             if self.rank == 0:
                 print(f"# policy.frozen={list(train.policy.frozen)}: {frozen} of the actor's {total} parameters "
                       "stay as they are", flush=True)
@@ -291,13 +290,18 @@ class Trainer:
             for group in self.alg.optimizer.param_groups:
                 group["lr"] = self.alg.learning_rate
 
+    @property
+    def _trained_actor(self):
+        """The actor this run trains: a distillation's student, else PPO's actor."""
+        return self.alg.student if self.teacher is not None else self.alg.actor
+
     def _init_weights(self, source: str) -> None:
         """The actor's and critic's weights (with their normalisers and std) from a checkpoint, or with teacher=
         the student's (the checkpoint's actor; the critic stays the teacher's); the optimizer, the iteration and
         the curriculum start afresh; `init_std` replaces the std the actor acts with."""
         try:
             path, payload = checkpoint.load_resume(source)
-            actor = self.alg.student if self.teacher is not None else self.alg.actor
+            actor = self._trained_actor
             actor.load_state_dict(payload["actor_state_dict"], strict=True)
             if self.teacher is None:
                 self.alg.critic.load_state_dict(payload["critic_state_dict"], strict=True)
