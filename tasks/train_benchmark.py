@@ -1,6 +1,7 @@
 """`python tools/profile.py train task=a1 num_envs=4096 [iterations=5 actors=popsan,mlp key=value ...]`.
 
-Times PPO iterations of each actor on the same task and card, one after the other: collection
+Times PPO iterations of each actor on the same task and card, one after the other (`actors=` also takes
+`popsan_readout`, the PopSAN with `policy.frozen=[encoder,synapses]`: PPO on its readout alone): collection
 (env stepping + actor inference), learning (PPO update), end-to-end env-steps/s, and a per-kernel
 table (launches, total and mean time) of one iteration from Warp's timing API (CUDA only). The
 actor inference share is measured by timing the actor alone on the rollout's observations.
@@ -19,6 +20,10 @@ import warp as wp
 from .cli import ConfigError, parse_train_args
 from .env import LocomotionEnv
 from .trainer import Trainer
+
+# profile-only actor names: (actor, extra overrides)
+VARIANTS = {"popsan_readout": ("popsan", ["policy.frozen=[encoder,synapses]"])}
+LABELS = {"popsan": "PopSAN", "popsan_readout": "PopSAN (readout only)"}
 
 
 def _parse(argv: list[str]) -> tuple[dict, list[str]]:
@@ -100,8 +105,9 @@ def main(argv: list[str]) -> int:
     results = {}
     env = None
     for actor in opts["actors"].split(","):
+        base, extra = VARIANTS.get(actor, (actor, []))
         try:
-            train, task = parse_train_args([*rest, f"actor={actor}", "max_iterations=1000000"])
+            train, task = parse_train_args([*rest, f"actor={base}", *extra, "max_iterations=1000000"])
         except ConfigError as exc:
             raise SystemExit(f"profile train: {exc}") from None
         if env is None:
@@ -125,7 +131,7 @@ def main(argv: list[str]) -> int:
         fps = steps * env.num_envs / per_it
         results[actor] = (per_it, fps)
         how = "".join(f", {flag}" for flag in ("graph_training", "backward_tf32", "weight_tf32")
-                      if actor == "popsan" and getattr(train.policy, flag))
+                      if base == "popsan" and getattr(train.policy, flag))
         how += f", frozen {list(train.policy.frozen)}" if train.policy.frozen else ""
         print(f"# {train.task}, {env.num_envs} envs, actor {actor}, T={train.timesteps}{how}, on {name}: "
               f"{iterations} iterations of {steps} steps")
@@ -139,6 +145,7 @@ def main(argv: list[str]) -> int:
     # the summary last, after the kernel tables: a job's output tail keeps every actor's figures
     for actor, (per_it, fps) in results.items():
         print(f"# summary {actor}: {per_it * 1e3:.1f} ms per iteration, {fps / 1e3:.1f}k env-steps/s")
-    if "popsan" in results and "mlp" in results:
-        print(f"# PopSAN / MLP wall time per iteration: {results['popsan'][0] / results['mlp'][0]:.2f}")
+    for actor, label in LABELS.items():
+        if actor in results and "mlp" in results:
+            print(f"# {label} / MLP wall time per iteration: {results[actor][0] / results['mlp'][0]:.2f}")
     return 0

@@ -18,7 +18,10 @@ shows here first, CPU.
 - `a1_rough_popsan_h100_readout_ppo_652.pt`: **a spiking A1-rough policy** (PopSAN (512, 256, 128), T = 5, 235
   observations): distilled from that MLP at 4096 envs on an H100 (100 + 500 iterations), then 652 PPO iterations
   on its readout alone (`policy.frozen=[encoder,synapses]`, 144 of its 1.39 M parameters), mean terrain level
-  4.74 at the end (docs/benchmarks.md, 2026-12-21 late evening). It inherits the teacher's forward hole."""
+  4.74 at the end (docs/benchmarks.md, 2026-12-21 late evening). It inherits the teacher's forward hole;
+- `anymal_c_rough_popsan_h200_readout_ppo_460.pt`: **a spiking ANYmal-C rough policy**, the same recipe on an H200
+  (an MLP teacher 650 iterations from level 0, 100 iterations of distillation, 460 of readout-only PPO), mean
+  terrain level 3.98 at the end (docs/benchmarks.md, 2026-12-22). It walks forward too, and turns."""
 
 from __future__ import annotations
 
@@ -68,3 +71,15 @@ def test_the_shipped_rough_policies_walk_a_level_3_tile(name, command):
     # 2026-12-21)
     assert row.tracking_lin_vel > 0.8
     assert abs(row.vx - command[0]) < 0.2 and abs(row.vy - command[1]) < 0.2
+
+
+@pytest.mark.parametrize("command", [[0.8, 0.0, 0.0], [0.0, 0.5, 0.0], [0.5, 0.0, 0.5]])
+def test_the_shipped_anymal_c_popsan_walks_forward_sideways_and_turns_on_a_level_3_tile(command):
+    # these 2 envs, 2026-12-22: vx +0.74 (tracking 0.95), vy +0.45 (0.97), and vx +0.48 with yaw +0.47 rad/s under
+    # [0.5, 0, 0.5]; no resets (the 8-env sweep on level 3: +0.61, +0.43, +0.49 / +0.52)
+    row = shipped_response("anymal_c_rough_popsan_h200_readout_ppo_460.pt", ("anymal_c", "popsan", 460), command,
+                           terrain_level=3)
+    assert row.resets == 0
+    assert row.tracking_lin_vel > 0.85
+    assert abs(row.vx - command[0]) < 0.15 and abs(row.vy - command[1]) < 0.15
+    assert abs(row.yaw_rate - command[2]) < 0.15
