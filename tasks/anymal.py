@@ -44,6 +44,9 @@ def _anymal(name: str, urdf: str, foot_joint: str) -> LocomotionCfg:
     cfg.domain_rand.added_mass_range = (-5.0, 5.0)
     cfg.rewards.base_height_target = 0.5
     cfg.rewards.max_contact_force = 500.0
+    # as tasks/a1.py, every robot starts on terrain level 0 (legged_gym draws 0-5): the start of every ANYmal-C
+    # run that climbed (level 5.0 for the MLP at 650, 3.98 for the PopSAN; docs/benchmarks.md, 2026-12-22)
+    cfg.terrain.max_init_terrain_level = 0
     return cfg
 
 

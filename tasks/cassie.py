@@ -18,6 +18,9 @@ def cassie_cfg() -> LocomotionCfg:
     cfg.observations.height_points_x = list(grid)
     cfg.observations.height_points_y = list(grid)
     cfg.terrain.params = {"proportions": {"stairs_up": 0.5, "stairs_down": 0.5}}  # pyramid stairs
+    # as tasks/a1.py, every robot starts on terrain level 0 (legged_gym draws 0-5): the start of the Cassie runs
+    # that climbed to level 3 (MLP) and 2.5 (PopSAN) on 2026-12-22 (docs/benchmarks.md)
+    cfg.terrain.max_init_terrain_level = 0
     r = cfg.rewards
     r.only_positive_rewards = False
     r.soft_dof_pos_limit = 0.95

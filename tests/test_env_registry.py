@@ -31,6 +31,14 @@ def test_a1_values():
         assert isinstance(getattr(cfg.rewards, name), float)
 
 
+def test_rough_tasks_start_every_robot_on_level_0():
+    # the start of every rough run that climbed (A1, ANYmal-C, Cassie; docs/benchmarks.md); legged_gym draws 0-5
+    for name in ("a1", "anymal_c", "anymal_b", "cassie"):
+        cfg = tasks.get_cfg(name)
+        assert cfg.terrain.curriculum and cfg.terrain.max_init_terrain_level == 0, name
+    assert tasks.get_cfg("anymal_c", **{"terrain.max_init_terrain_level": 5}).terrain.max_init_terrain_level == 5
+
+
 def test_dotted_and_nested_overrides():
     cfg = tasks.get_cfg("a1_flat", **{"rewards.torques": -2e-4, "env.num_envs": 8}, commands={"resampling_time": 4})
     assert cfg.rewards.torques == -2e-4 and cfg.env.num_envs == 8
