@@ -52,6 +52,19 @@ def parse_dotlist(argv: list[str], valid: list[str]) -> dict:
         raise ConfigError(f"could not parse overrides: {str(exc).splitlines()[0]}") from None
 
 
+def split_options(argv: list[str], names) -> tuple[dict[str, str], list[str]]:
+    """A tool's own `name=value` options (raw strings) and the remaining arguments, in their order (the training
+    or task overrides that a tool passes on)."""
+    opts, rest = {}, []
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if sep and key in names:
+            opts[key] = value
+        else:
+            rest.append(arg)
+    return opts, rest
+
+
 def parse_tool_args(argv: list[str], cls):
     """A tool's dataclass `cls` from `key=value` arguments, type-checked by OmegaConf (ConfigError naming the key)."""
     tree = parse_dotlist(argv, [f.name for f in dataclasses.fields(cls)])

@@ -17,7 +17,7 @@ import time
 import torch
 import warp as wp
 
-from .cli import ConfigError, parse_train_args
+from .cli import ConfigError, parse_train_args, split_options
 from .env import LocomotionEnv
 from .trainer import Trainer
 
@@ -28,14 +28,8 @@ LABELS = {"popsan": "PopSAN", "popsan_readout": "PopSAN (readout only)"}
 
 def _parse(argv: list[str]) -> tuple[dict, list[str]]:
     opts = {"iterations": "5", "actors": "popsan,mlp", "kernels": "true", "trace": "false"}
-    rest = []
-    for arg in argv:
-        key, sep, value = arg.partition("=")
-        if sep and key in opts:
-            opts[key] = value
-        else:
-            rest.append(arg)
-    return opts, rest
+    given, rest = split_options(argv, opts)
+    return {**opts, **given}, rest
 
 
 def _sync(device: str) -> None:

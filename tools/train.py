@@ -13,14 +13,12 @@ checkpoint (a second Ctrl-C interrupts at once).
 
 from __future__ import annotations
 
-import datetime
-import os
 import sys
 
 import _bootstrap  # noqa: F401
 
-from tasks import checkpoint
-from tasks.cli import ConfigError, describe_keys, parse_train_args, resume_configs
+from tasks.cli import describe_keys
+from tasks.train_run import train_run
 
 
 def main(argv: list[str]) -> int:
@@ -28,49 +26,7 @@ def main(argv: list[str]) -> int:
         print(__doc__)
         print(describe_keys())
         return 0
-    try:
-        train, task = parse_train_args(argv)
-        payload = None
-        if train.resume:
-            path, payload = checkpoint.load_resume(train.resume, map_location=train.device)
-            checkpoint.check_resumable(path, payload, fresh_optimizer=train.fresh_optimizer)
-            train, task = resume_configs(payload["config"], argv)
-            log_dir = os.path.dirname(os.path.abspath(path))
-            print(f"resuming {path} at iteration {payload['iter']} of {train.max_iterations}")
-        else:
-            stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
-            name = f"{stamp}_{train.run_name}" if train.run_name else stamp
-            log_dir = os.path.join(train.log_root, train.task, name)
-    except (ConfigError, checkpoint.CheckpointError) as exc:
-        print(f"train.py: error: {exc}", file=sys.stderr)
-        return 2
-
-    from tasks.env import LocomotionEnv  # noqa: PLC0415 - after argument errors, which need no simulator
-    from tasks.trainer import Trainer, init_distributed  # noqa: PLC0415
-
-    try:
-        rank = init_distributed(train)
-    except ValueError as exc:
-        print(f"train.py: error: {exc}", file=sys.stderr)
-        return 2
-    task.env.seed = train.seed
-    env = LocomotionEnv(task, device=train.device)
-    try:
-        trainer = Trainer(train, task, env, log_dir, resume_payload=payload, multi_gpu=rank)
-    except ConfigError as exc:  # teacher= or init= that does not fit this run
-        print(f"train.py: error: {exc}", file=sys.stderr)
-        return 2
-    print(f"task {train.task}: {env.num_envs} envs on {train.device}, actor {train.actor}, log dir {log_dir}")
-    with trainer.stop_on_signals():
-        trainer.learn()
-    if trainer.rank == 0:
-        how = "stopped by signal" if trainer.stop_requested else "done"
-        print(f"{how}: {trainer.iteration} iterations; checkpoint {trainer.last_checkpoint}")
-    if rank is not None:
-        import torch.distributed as dist  # noqa: PLC0415
-
-        dist.destroy_process_group()
-    return 0
+    return train_run(argv).rc
 
 
 if __name__ == "__main__":
