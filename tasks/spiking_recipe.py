@@ -74,7 +74,7 @@ def _new_recipe(opts: dict, args: list[str]) -> tuple[Recipe, str]:
     recipe = Recipe(args, _iterations(opts, GPU_ITERATIONS if on_gpu else dict.fromkeys(STAGES, CPU_ITERATIONS)))
     stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
     name = f"{stamp}_{given.get('run_name') or 'spiking'}"
-    recipe_dir = os.path.join(train.log_root, train.task, name)
+    recipe_dir = os.path.abspath(os.path.join(train.log_root, train.task, name))  # stages find each other from any cwd
     os.makedirs(recipe_dir, exist_ok=False)
     _write(recipe, recipe_dir)
     return recipe, recipe_dir
@@ -121,7 +121,7 @@ def run(argv: list[str]) -> int:
     opts, rest = split_options(argv, ["resume", *(f"{s}_iterations" for s in STAGES)])
     try:
         if "resume" in opts:
-            recipe_dir = opts["resume"].rstrip("/")
+            recipe_dir = os.path.abspath(opts["resume"])
             recipe = _load(recipe_dir, opts, rest)
             device = [a for a in rest if a.startswith("device=")]
         else:
