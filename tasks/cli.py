@@ -74,6 +74,9 @@ def parse_tool_args(argv: list[str], cls):
         raise ConfigError(str(exc).splitlines()[0]) from None
 
 
+CPU_MAX_ITERATIONS = 3  # small CPU default: the run finishes in minutes and writes a checkpoint
+
+
 def default_device() -> str:
     return "cuda:0" if torch.cuda.is_available() else "cpu"
 
@@ -128,7 +131,7 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
     if train.num_envs is None:
         train.num_envs = 4096 if on_gpu else 16
     if not on_gpu and "max_iterations" not in train_part:
-        train.max_iterations = 3  # small CPU default: the run finishes in minutes and writes a checkpoint
+        train.max_iterations = CPU_MAX_ITERATIONS
     elif train.max_iterations is None:
         train.max_iterations = 1500
     base = _rma_base_task(train, train_part) if train.rma.phase == "adapt" else None

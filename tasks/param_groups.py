@@ -13,6 +13,8 @@ from __future__ import annotations
 POPSAN_GROUPS = ("encoder", "synapses", "decoder", "std")
 MULTISTAGE_GROUPS = ("shrink", "aux")  # with stages > 1: the shrinking weights and the auxiliary heads
 MLP_GROUPS = ("std",)
+# the override that trains a PopSAN's readout alone (decoder and std), the fine-tune that keeps a distilled walk
+READOUT_ONLY = "policy.frozen=[encoder,synapses]"
 
 
 def actor_groups(actor: str, stages: int) -> tuple[str, ...]:

@@ -20,14 +20,14 @@ import os
 import sys
 
 from . import checkpoint
-from .cli import ConfigError, parse_dotlist, parse_train_args, split_options
+from .cli import CPU_MAX_ITERATIONS, ConfigError, parse_dotlist, parse_train_args, split_options
+from .param_groups import READOUT_ONLY
 from .train_run import train_run
 
 STAGES = ("teacher", "student", "readout")
 # measured (4096 envs): the rough MLPs reached level 3 at 518-909 iterations, 100 of distillation sufficed,
 # the readout PPO reached level 3 within 233-275 of its iterations
 GPU_ITERATIONS = {"teacher": 1000, "student": 100, "readout": 500}
-CPU_ITERATIONS = 3  # per stage: a CPU run finishes in minutes, as train.py's default
 OWN_KEYS = ("actor", "teacher", "init", "init_std", "max_iterations", "policy.frozen", "fresh_optimizer",
             "kickstart.teacher")
 RECIPE_FILE = "recipe.json"
@@ -47,7 +47,7 @@ def stage_args(recipe: Recipe, recipe_dir: str, stage: str) -> list[str]:
     own = {"teacher": ["actor=mlp"],
            "student": ["actor=popsan", f"teacher={os.path.join(recipe_dir, 'teacher')}"],
            "readout": ["actor=popsan", f"init={os.path.join(recipe_dir, 'student')}", "init_std=0.6",
-                       "policy.frozen=[encoder,synapses]"]}[stage]
+                       READOUT_ONLY]}[stage]
     return [*recipe.args, *own, f"max_iterations={recipe.iterations[stage]}"]
 
 
@@ -69,9 +69,9 @@ def _new_recipe(opts: dict, args: list[str]) -> tuple[Recipe, str]:
         raise ConfigError(f"{clash[0]}= is set by the recipe's stages; see `{PROG} --help`")
     # every stage's arguments checked before the first one trains (the student's teacher does not exist yet)
     train, _ = parse_train_args([*args, "actor=mlp"])
-    parse_train_args([*args, "actor=popsan", "policy.frozen=[encoder,synapses]"])
+    parse_train_args([*args, "actor=popsan", READOUT_ONLY])
     on_gpu = train.device.startswith("cuda")
-    recipe = Recipe(args, _iterations(opts, GPU_ITERATIONS if on_gpu else dict.fromkeys(STAGES, CPU_ITERATIONS)))
+    recipe = Recipe(args, _iterations(opts, GPU_ITERATIONS if on_gpu else dict.fromkeys(STAGES, CPU_MAX_ITERATIONS)))
     stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
     name = f"{stamp}_{given.get('run_name') or 'spiking'}"
     recipe_dir = os.path.abspath(os.path.join(train.log_root, train.task, name))  # stages find each other from any cwd

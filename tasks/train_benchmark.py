@@ -19,10 +19,11 @@ import warp as wp
 
 from .cli import ConfigError, parse_train_args, split_options
 from .env import LocomotionEnv
+from .param_groups import READOUT_ONLY
 from .trainer import Trainer
 
 # profile-only actor names: (actor, extra overrides)
-VARIANTS = {"popsan_readout": ("popsan", ["policy.frozen=[encoder,synapses]"])}
+VARIANTS = {"popsan_readout": ("popsan", [READOUT_ONLY])}
 LABELS = {"popsan": "PopSAN", "popsan_readout": "PopSAN (readout only)"}
 
 

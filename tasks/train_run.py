@@ -15,13 +15,11 @@ from .cli import ConfigError, parse_train_args, resume_configs
 
 @dataclasses.dataclass(frozen=True)
 class TrainResult:
-    """rc 0 when the run ended normally or by a signal (`stopped`), 2 on bad input."""
+    """rc 0 when the run ended (at max_iterations, or earlier by a signal), 2 on bad input; the iteration it
+    reached."""
 
     rc: int
-    log_dir: str | None = None
     iteration: int = 0
-    max_iterations: int = 0
-    stopped: bool = False
 
 
 def train_run(argv: list[str], log_dir: str | None = None, prog: str = "train.py") -> TrainResult:
@@ -69,4 +67,4 @@ def train_run(argv: list[str], log_dir: str | None = None, prog: str = "train.py
         import torch.distributed as dist  # noqa: PLC0415
 
         dist.destroy_process_group()
-    return TrainResult(0, log_dir, trainer.iteration, train.max_iterations, bool(trainer.stop_requested))
+    return TrainResult(0, trainer.iteration)

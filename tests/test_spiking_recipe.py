@@ -73,7 +73,7 @@ def test_a_stopped_stage_does_not_start_the_next(tmp_path, monkeypatch, capsys):
     def stopped_teacher(argv, log_dir=None, prog=""):
         calls.append(argv)
         os.makedirs(log_dir)
-        return TrainResult(0, log_dir, 1, 5, True)
+        return TrainResult(0, 1)
 
     monkeypatch.setattr(spiking_recipe, "train_run", stopped_teacher)
     assert spiking_recipe.run([*SMALL, f"log_root={tmp_path}", "teacher_iterations=5"]) == 0
