@@ -56,3 +56,13 @@ def freeze(actor, groups) -> tuple[int, int]:
             param.requires_grad_(False)
             frozen += param.numel()
     return frozen, total
+
+
+def readout_cache_applies(train) -> bool:
+    """Whether a run's PPO update can decode the output rates its rollout recorded (`policy.readout_cache`):
+    a single-stage PopSAN trained by PPO (not distilled, no RMA) with its spiking part frozen, a deterministic
+    encoder and no observation normaliser (warp_snn.rsl_rl_actor.PopSANActorModel.enable_readout_cache)."""
+    p = train.policy
+    return (p.readout_cache and train.actor == "popsan" and train.stages == 1 and train.teacher is None
+            and train.rma.phase == "off" and {"encoder", "synapses"} <= set(p.frozen)
+            and p.encoding == "deterministic" and not p.obs_normalization)

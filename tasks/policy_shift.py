@@ -9,6 +9,8 @@ fraction at a small KL budget.
 
 from __future__ import annotations
 
+import contextlib
+
 import torch
 
 
@@ -27,7 +29,9 @@ def rollout_shift(actor, storage, clip: float, max_envs: int) -> tuple[torch.Ten
     """(mean KL, clip fraction) on the rollout steps of the first `max_envs` envs of rsl-rl's storage (its data
     stays in place after the update), as 0-dim device tensors."""
     m = min(int(max_envs), storage.num_envs)
-    kl, ratio = policy_shift(actor, storage.observations[:, :m].flatten(0, 1), storage.actions[:, :m].flatten(0, 1),
-                             storage.actions_log_prob[:, :m].flatten(0, 1),
-                             tuple(p[:, :m].flatten(0, 1) for p in storage.distribution_params))
+    stored = actor.decoding_stored_rates() if getattr(actor, "readout_cache", False) else contextlib.nullcontext()
+    with stored:  # a readout-caching PopSAN decodes the rates its rollout recorded (warp_snn.rsl_rl_actor)
+        kl, ratio = policy_shift(actor, storage.observations[:, :m].flatten(0, 1),
+                                 storage.actions[:, :m].flatten(0, 1), storage.actions_log_prob[:, :m].flatten(0, 1),
+                                 tuple(p[:, :m].flatten(0, 1) for p in storage.distribution_params))
     return kl.mean(), ((ratio - 1.0).abs() > clip).to(torch.float32).mean()

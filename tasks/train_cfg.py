@@ -153,6 +153,10 @@ class PolicyCfg:
     # actor parameter groups training leaves as they are (tasks/param_groups.py): the PopSAN's encoder,
     # synapses, decoder, std (shrink and aux with stages > 1); the MLP's std
     frozen: list[str] = field(default_factory=list)
+    # with the PopSAN's encoder and synapses frozen (PPO, single stage, no RMA, deterministic encoder, no
+    # normaliser): the update decodes the output rates each rollout step recorded instead of re-running the
+    # frozen spiking layers on every minibatch (the same function; warp_snn.rsl_rl_actor.enable_readout_cache)
+    readout_cache: bool = True
 
 
 @dataclass

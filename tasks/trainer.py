@@ -19,6 +19,7 @@ import time
 
 import torch
 from rsl_rl.algorithms import PPO
+from warp_snn.rsl_rl_actor import READOUT_RATES
 
 from . import amp, checkpoint, distillation, kickstart, param_groups, rma
 from .amp_motion import MotionError, load_motion
@@ -211,6 +212,10 @@ class Trainer:
         self.rsl_cfg["multi_gpu"] = multi_gpu
         torch.manual_seed(train.seed)
         obs = env.get_observations()
+        self.readout_cache = param_groups.readout_cache_applies(train)
+        if self.readout_cache:  # the storage, shaped from these observations, then keeps each step's rates
+            shape = (env.num_envs, env.num_actions, train.policy.pop_dim)
+            obs[READOUT_RATES] = torch.zeros(shape, device=obs.device)
         self.adapting = train.rma.phase == "adapt"
         self.teacher = None
         if train.teacher is not None:  # distillation: rsl-rl's Distillation instead of PPO (tasks/distillation.py)
@@ -245,6 +250,8 @@ class Trainer:
             if self.rank == 0:
                 print(f"# policy.frozen={list(train.policy.frozen)}: {frozen} of the actor's {total} parameters "
                       "stay as they are", flush=True)
+        if self.readout_cache:
+            self.alg.actor.enable_readout_cache()
         self.amp = self._build_amp(resume_payload, multi_gpu)
         if multi_gpu is not None:
             self.alg.broadcast_parameters()
@@ -409,7 +416,7 @@ class Trainer:
             shift = (rollout_shift(self.alg.actor, self.alg.storage, self.alg.clip_param, self.SHIFT_ENVS)
                      if self.teacher is None and not self.adapting else None)
             self.iteration += 1
-            self.last_learn_time = t2 - t1
+            self.last_collect_time, self.last_learn_time = t1 - t0, t2 - t1
             self._log(losses, stats, t1 - t0, t2 - t1, steps, start_it, total, wall_start, shift)
             stats.reset_window()
             if self.distributed:  # a signal may reach the ranks in different iterations: stop them together

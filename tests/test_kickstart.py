@@ -28,8 +28,10 @@ def test_the_weight_falls_linearly_to_zero():
     assert [k.weight(i) for i in (0, 1, 2, 4, 9)] == [2.0, 1.5, 1.0, 0.0, 0.0]
 
 
-def test_the_policy_loss_is_ppos_plus_the_weighted_action_gap(teacher_dir):
-    trainer, env = cpu_trainer([*SMALL_POPSAN, f"kickstart.teacher={teacher_dir}", "max_iterations=1"])
+@pytest.mark.parametrize("frozen", [[], ["policy.frozen=[encoder,synapses]"]])  # the latter decodes stored rates
+def test_the_policy_loss_is_ppos_plus_the_weighted_action_gap(teacher_dir, frozen):
+    trainer, env = cpu_trainer([*SMALL_POPSAN, f"kickstart.teacher={teacher_dir}", "max_iterations=1", *frozen])
+    assert trainer.readout_cache == bool(frozen)
     alg = trainer.alg
     obs = env.get_observations()
     with torch.inference_mode():

@@ -6,7 +6,10 @@ import pytest
 import torch
 from tool_loader import SMALL_A1_FLAT, SMALL_POPSAN, cpu_trainer, load_tool, small_mlp_teacher
 
-from tasks.param_groups import actor_groups, parameter_group
+from tasks.cli import parse_train_args
+from tasks.param_groups import actor_groups, parameter_group, readout_cache_applies
+from tasks.policy_shift import rollout_shift
+from warp_snn.rsl_rl_actor import READOUT_RATES
 
 
 def _trained_one_iteration(argv):
@@ -37,6 +40,61 @@ def test_ppo_moves_only_the_readout_and_std_when_the_spiking_part_is_frozen(caps
     assert moved["mlp.decoder_weight"] and moved["distribution.std_param"]
     _, plain = _trained_one_iteration(SMALL_POPSAN)  # without it PPO moves the synapses too
     assert plain["mlp.synapses.0.weight"] and plain["mlp.encoder_mean"]
+
+
+def _readout_run(cache: bool, monkeypatch, iterations: int = 2):
+    """A readout-only PopSAN run of `iterations`, counting the spiking forwards its PPO updates run."""
+    trainer, _ = cpu_trainer([*SMALL_POPSAN, "policy.frozen=[encoder,synapses]", f"policy.readout_cache={cache}",
+                              f"max_iterations={iterations}"])
+    popsan = trainer.alg.actor.popsan
+    eager, calls = popsan._eager_forward, []
+
+    def counted(obs):
+        calls.append(torch.is_grad_enabled())
+        return eager(obs)
+
+    monkeypatch.setattr(popsan, "_eager_forward", counted)
+    trainer.learn()
+    return trainer, sum(calls)  # the forwards with autograd on: the updates'
+
+
+def test_the_readout_cache_trains_the_same_readout_without_rerunning_the_spiking_layers(monkeypatch):
+    """policy.readout_cache (the default): PPO on the readout alone decodes the output rates each rollout step
+    recorded; two iterations end with the weights of the run that recomputes them on every minibatch."""
+    cached, cached_training_forwards = _readout_run(True, monkeypatch)
+    plain, plain_training_forwards = _readout_run(False, monkeypatch)
+    assert cached.readout_cache and cached.alg.actor.readout_cache and not plain.readout_cache
+    assert cached_training_forwards == 0 and plain_training_forwards == 2 * 5 * 4  # epochs x minibatches
+    rates = cached.alg.storage.observations[READOUT_RATES]
+    assert rates.shape == (4, 8, 12, 10) and 0 < rates.mean() < 1
+    assert torch.all((rates * 3).round() == rates * 3)  # spike counts out of T = 3
+    for (name, a), (_, b) in zip(cached.alg.actor.named_parameters(), plain.alg.actor.named_parameters()):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6, msg=name)
+    for (name, a), (_, b) in zip(cached.alg.critic.named_parameters(), plain.alg.critic.named_parameters()):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6, msg=name)
+    assert not torch.equal(cached.alg.actor.popsan.decoder_weight, _readout_run(True, monkeypatch, 0)[0]
+                           .alg.actor.popsan.decoder_weight)  # and the readout did train
+    # the update's policy-shift score decodes the stored rates too, to the recomputed score
+    actor, storage = cached.alg.actor, cached.alg.storage
+    decoded = rollout_shift(actor, storage, 0.2, 8)
+    actor.readout_cache = False
+    recomputed = rollout_shift(actor, storage, 0.2, 8)
+    assert decoded[0] > 0 and not actor._decode_stored
+    for a, b in zip(decoded, recomputed):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-7)
+
+
+@pytest.mark.parametrize("extra", [[], ["policy.frozen=[encoder]"], ["policy.frozen=[encoder,synapses]",
+                                                                      "policy.obs_normalization=true"],
+                                   ["policy.frozen=[encoder,synapses]", "stages=2", "final_timesteps=2"]])
+def test_the_readout_cache_is_off_where_the_rates_would_change(extra):
+    assert not readout_cache_applies(parse_train_args([*SMALL_POPSAN, *extra])[0])
+
+
+def test_the_readout_cache_refuses_a_trainable_spiking_part():
+    trainer, _ = cpu_trainer([*SMALL_POPSAN, "max_iterations=1"])
+    with pytest.raises(ValueError, match="encoder and synapses must be frozen"):
+        trainer.alg.actor.enable_readout_cache()
 
 
 def test_a_fixed_std_for_the_mlp():

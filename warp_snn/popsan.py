@@ -205,10 +205,25 @@ class PopSAN(PopulationActorBase):
         if self.backend == "warp":
             return self._forward_warp(obs)
         layers = self._forward_torch(obs)
-        rates = sum(layers[-1]) / self.timesteps
-        rates = rates.view(obs.shape[0], self.act_dim, self.pop_dim)
+        return self.decode(self._output_rates(layers)), layers
+
+    def decode(self, rates: torch.Tensor) -> torch.Tensor:
+        """Action mean (B, act_dim) from the output populations' firing rates (B, act_dim, pop_dim): the
+        decoder alone, differentiable in its weight and bias (PPO's update on rates a rollout recorded)."""
         action = (rates * self.decoder_weight).sum(dim=-1) + self.decoder_bias
-        return (torch.tanh(action) if self.decoder_tanh else action), layers
+        return torch.tanh(action) if self.decoder_tanh else action
+
+    def _output_rates(self, layers) -> torch.Tensor:
+        spikes = layers[-1]
+        total = spikes.sum(dim=0) if isinstance(spikes, torch.Tensor) else sum(spikes)
+        return (total / self.timesteps).view(-1, self.act_dim, self.pop_dim)
+
+    def output_rates(self) -> torch.Tensor:
+        """The output populations' firing rates (B, act_dim, pop_dim) of the last forward, detached: what
+        `decode` turns into its action mean."""
+        if not self._last_spikes:
+            raise RuntimeError("PopSAN.output_rates: no forward has run yet")
+        return self._output_rates(self._last_spikes).detach()
 
     # ----------------------------------------------------------------------------------------
     def _record(self, layers) -> None:

@@ -7,6 +7,7 @@ action distribution with its learnable std, and the PPO bookkeeping are rsl-rl's
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 
@@ -41,6 +42,11 @@ def setup_actor_io(model: MLPModel, obs: TensorDict, obs_groups: dict[str, list[
     return model.distribution.input_dim
 
 
+# the observation key under which a readout-caching actor leaves each rollout step's output rates for the
+# rollout storage (PopSANActorModel.enable_readout_cache)
+READOUT_RATES = "popsan_output_rates"
+
+
 class PopSANActorModel(MLPModel):
     def __init__(
         self,
@@ -72,10 +78,62 @@ class PopSANActorModel(MLPModel):
                           decoder_tanh=decoder_tanh, backend=backend,
                           graph_inference=graph_inference, graph_training=graph_training,
                           backward_tf32=backward_tf32, weight_tf32=weight_tf32, check_inputs=False)
+        self.readout_cache = False
+        self._decode_stored = False
 
     @property
     def popsan(self) -> PopSAN:
         return self.mlp
+
+    def enable_readout_cache(self) -> None:
+        """PPO on the readout alone without re-running the frozen spiking layers in its update.
+
+        With the encoder and synapses frozen (and a deterministic encoder, no observation normaliser), the
+        output populations' firing rates are a fixed function of the observation, so the update's minibatch
+        forwards (epochs x rollout samples, T timesteps each) would recompute exactly what the rollout did.
+        Instead every forward without autograd (the rollout's) leaves its rates in the observation TensorDict
+        under READOUT_RATES, which rsl-rl's storage keeps with the sample (its observations must hold that key
+        from the start: the storage is shaped from them), and every forward with autograd (the update's)
+        decodes the stored rates: the decoder and std train as before, at a linear layer's cost.
+        """
+        popsan = self.popsan
+        if popsan._spiking_trainable():
+            raise ValueError("readout cache: the PopSAN's encoder and synapses must be frozen "
+                             "(policy.frozen=[encoder,synapses])")
+        if popsan.encoding != "deterministic":
+            raise ValueError(f"readout cache: needs the deterministic encoder, not {popsan.encoding!r}")
+        if self.obs_normalization:
+            raise ValueError("readout cache: the observation normaliser moves the rates between rollout and update")
+        self.readout_cache = True
+
+    @contextlib.contextmanager
+    def decoding_stored_rates(self):
+        """Forwards inside decode the observations' stored rates with autograd off too: scoring a finished
+        update on the rollout's own samples (tasks/policy_shift.py), whose rates the frozen layers gave."""
+        self._decode_stored = True
+        try:
+            yield
+        finally:
+            self._decode_stored = False
+
+    def forward(self, obs: TensorDict, masks: torch.Tensor | None = None, hidden_state=None,
+                stochastic_output: bool = False) -> torch.Tensor:
+        if not self.readout_cache:
+            return super().forward(obs, masks, hidden_state, stochastic_output)
+        if torch.is_grad_enabled() or self._decode_stored:  # the update (or its scoring), on stored samples
+            if READOUT_RATES not in obs.keys():
+                raise KeyError(f"readout cache: the observations hold no {READOUT_RATES!r} (a training forward "
+                               "must get samples of a rollout the cache recorded)")
+            mean = self.popsan.decode(obs[READOUT_RATES])
+        else:
+            mean = self.mlp(self.get_latent(obs, masks, hidden_state))
+            obs[READOUT_RATES] = self.popsan.output_rates()
+        if self.distribution is None:
+            return mean
+        if stochastic_output:
+            self.distribution.update(mean)
+            return self.distribution.sample()
+        return self.distribution.deterministic_output(mean)
 
     def as_jit(self) -> nn.Module:
         return ExportedSpikingActor(self, PopSANInference(self.popsan))
