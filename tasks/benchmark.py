@@ -1,5 +1,8 @@
 """Env throughput: `python tools/profile.py env task=a1 num_envs=4096 [steps=200 warmup=20 device=cuda:0 key=value]`.
 
+`task=a1,anymal_b,cassie,...` benchmarks each task in turn (every name and override checked before the first
+build) and ends with one Markdown table of them all, measured in the same run on the same device.
+
 Measures, in one run and on one model:
   env   - `env.step(random actions)`: policy steps/s x num_envs (env steps/s);
   raw   - the same solver stepping the same state `decimation` times per policy step, nothing else
@@ -144,12 +147,35 @@ def constraint_rows_report(env, step, samples: int = 8) -> str | None:
             f"mean {iters.max(axis=1).mean():.1f}")
 
 
+def _task_names(value) -> list[str]:
+    """`task=a1` or `task=a1,cassie,humanoid` (parse_options leaves the list a string, or a tuple of names)."""
+    names = [str(t).strip() for t in (value if isinstance(value, tuple | list) else str(value).split(","))]
+    return [t for t in names if t]
+
+
 def main(argv: list[str]) -> int:
     opts, overrides = _parse(argv)
+    names = _task_names(opts["task"])
+    n = int(opts["num_envs"])
+    cfgs = [task_cfg("profile env", t, {**overrides, "env.num_envs": n}) for t in names]  # every task checked first
+    rows = [bench_task(t, cfg, opts) for t, cfg in zip(names, cfgs, strict=True)]
+    if len(rows) > 1:  # one table of every robot, measured in this run on this device
+        print(f"# summary: {n} envs each, one after the other on {rows[0]['device']}")
+        print("| task | env.step | raw physics (env states+torques) | env / raw | env / its own physics phase | "
+              "split: " + " / ".join(rows[0]["split"]) + " |")
+        print("|---|---|---|---|---|---|")
+        for r in rows:
+            print(f"| {r['task']} | {r['env_ms']:.3f} ms, {r['env_fps'] / 1e3:.1f}k env-steps/s | "
+                  f"{r['raw_ms']:.3f} ms, {r['raw_fps'] / 1e3:.1f}k | {r['env_ms'] / r['raw_ms']:.2f}x | "
+                  f"{r['own_physics']:.2f}x | " + " / ".join(f"{v:.1f}" for v in r["split"].values()) + " % |")
+    return 0
+
+
+def bench_task(task: str, cfg, opts: dict) -> dict:
+    """One task's env benchmark, printed; its figures for the summary table."""
     n, steps, warmup = int(opts["num_envs"]), int(opts["steps"]), int(opts["warmup"])
     t0 = time.perf_counter()
-    cfg = task_cfg("profile env", str(opts["task"]), {**overrides, "env.num_envs": n})
-    print(f"# building {opts['task']} with {n} envs ...", flush=True)
+    print(f"# building {task} with {n} envs ...", flush=True)
     env = tasks.LocomotionEnv(cfg, device=opts["device"])
     build_s = time.perf_counter() - t0
     print(f"# built in {build_s:.1f} s (model, solver, kernel compiles, CUDA graph capture); warming up", flush=True)
@@ -202,7 +228,7 @@ def main(argv: list[str]) -> int:
 
     name = dev.name if dev.is_cuda else "CPU"
     cfg = env.cfg
-    print(f"# tasks env benchmark: task={opts['task']} num_envs={n} device={dev} ({name})")
+    print(f"# tasks env benchmark: task={task} num_envs={n} device={dev} ({name})")
     print(
         f"# backend={env.backend} dt={cfg.sim.dt} decimation={cfg.sim.decimation} obs={env.num_obs} "
         f"cuda_graph={env._graph is not None} build={build_s:.1f}s steps={steps}"
@@ -217,10 +243,12 @@ def main(argv: list[str]) -> int:
     if rows_line:
         print(rows_line)
     print(f"split (synchronised pass, {prof_steps} steps, total {1e3 * split_total / prof_steps:.3f} ms/step):")
+    shares = {key: 100.0 * value / split_total if split_total > 0 else 0.0 for key, value in env.timers.items()}
     for key, value in env.timers.items():
-        share = 100.0 * value / split_total if split_total > 0 else 0.0
-        print(f"  {key:<14}{1e3 * value / prof_steps:>10.3f} ms{share:>8.1f} %")
+        print(f"  {key:<14}{1e3 * value / prof_steps:>10.3f} ms{shares[key]:>8.1f} %")
     physics = env.timers.get("physics", 0.0)
+    own_physics = split_total / physics if physics > 0 else float("nan")
     if physics > 0:
-        print(f"env step / its own physics phase (PD + solver substeps, same pass): {split_total / physics:.2f}x")
-    return 0
+        print(f"env step / its own physics phase (PD + solver substeps, same pass): {own_physics:.2f}x")
+    return {"task": task, "device": f"{dev} ({name})", "env_ms": 1e3 * env_s / steps, "env_fps": n * steps / env_s,
+            "raw_ms": 1e3 * raw_s / steps, "raw_fps": n * steps / raw_s, "own_physics": own_physics, "split": shares}

@@ -1,10 +1,14 @@
 """`python tools/profile.py train task=a1 num_envs=4096 [iterations=5 actors=popsan,mlp key=value ...]`.
 
 Times PPO iterations of each actor on the same task and card, one after the other (`actors=` also takes
-`popsan_readout`, the PopSAN with `policy.frozen=[encoder,synapses]`: PPO on its readout alone): collection
-(env stepping + actor inference), learning (PPO update), end-to-end env-steps/s, and a per-kernel
-table (launches, total and mean time) of one iteration from Warp's timing API (CUDA only). The
-actor inference share is measured by timing the actor alone on the rollout's observations.
+`popsan_readout`, the PopSAN with `policy.frozen=[encoder,synapses]`: PPO on its readout alone, decoding the
+rates the rollout recorded; `popsan_readout_recompute`, the same re-running the frozen layers): collection
+(env stepping + actor inference + PPO's per-step bookkeeping), learning (PPO update), end-to-end env-steps/s,
+and a per-kernel table (launches, total and mean time) of one iteration from Warp's timing API (CUDA only).
+The actor inference share is measured by timing the actor alone on the rollout's observations, the env
+stepping by replaying the last rollout's actions; the rest of the collection is rsl-rl's per-step
+bookkeeping (critic, sampling, storage) and the episode statistics. Scoring the update's policy shift and
+logging come on top (the end-to-end figure counts every part).
 `trace=true` also prints torch.profiler's per-op table of one PPO update (`alg.update()` only, after a
 rollout), sorted by GPU time on CUDA: where the learning phase's time goes beyond the Warp kernels.
 Other key=value pairs are training or task overrides, as for tools/train.py.
@@ -23,8 +27,10 @@ from .param_groups import READOUT_ONLY
 from .trainer import Trainer
 
 # profile-only actor names: (actor, extra overrides)
-VARIANTS = {"popsan_readout": ("popsan", [READOUT_ONLY])}
-LABELS = {"popsan": "PopSAN", "popsan_readout": "PopSAN (readout only)"}
+VARIANTS = {"popsan_readout": ("popsan", [READOUT_ONLY]),
+            "popsan_readout_recompute": ("popsan", [READOUT_ONLY, "policy.readout_cache=false"])}
+LABELS = {"popsan": "PopSAN", "popsan_readout": "PopSAN (readout only)",
+          "popsan_readout_recompute": "PopSAN (readout only, rates recomputed)"}
 
 
 def _parse(argv: list[str]) -> tuple[dict, list[str]]:
@@ -49,6 +55,20 @@ def _actor_inference_time(trainer: Trainer, steps: int) -> float:
         t0 = time.perf_counter()
         for _ in range(steps):
             actor(obs, stochastic_output=True)
+        _sync(trainer.device)
+    return time.perf_counter() - t0
+
+
+def _env_step_time(trainer: Trainer, steps: int) -> float:
+    """Seconds for `steps` env steps alone, replaying the last rollout's actions (the policy's action statistics,
+    not random ones, which reset and load the solver differently)."""
+    env, actions = trainer.env, trainer.alg.storage.actions
+    with torch.inference_mode():
+        env.step(actions[0])
+        _sync(trainer.device)
+        t0 = time.perf_counter()
+        for i in range(steps):
+            env.step(actions[i % actions.shape[0]])
         _sync(trainer.device)
     return time.perf_counter() - t0
 
@@ -111,28 +131,33 @@ def main(argv: list[str]) -> int:
         trainer = Trainer(train, task, env, log_dir=None)
         trainer.learn(1)  # warm-up: compiles, allocator, graphs
         steps = trainer.rsl_cfg["num_steps_per_env"]
-        collect = learn = 0.0
+        collect = learn = other = 0.0
         for _ in range(iterations):
             _sync(train.device)
             t0 = time.perf_counter()
             trainer.learn(trainer.iteration + 1)
             _sync(train.device)
             total = time.perf_counter() - t0
-            learn_it = trainer.last_learn_time
-            collect += total - learn_it
-            learn += learn_it
+            collect += trainer.last_collect_time
+            learn += trainer.last_learn_time
+            other += total - trainer.last_collect_time - trainer.last_learn_time
         inference = _actor_inference_time(trainer, steps) * iterations
-        per_it = (collect + learn) / iterations
+        stepping = _env_step_time(trainer, steps) * iterations
+        per_it = (collect + learn + other) / iterations
         fps = steps * env.num_envs / per_it
         results[actor] = (per_it, fps)
         how = "".join(f", {flag}" for flag in ("graph_training", "backward_tf32", "weight_tf32")
                       if base == "popsan" and getattr(train.policy, flag))
         how += f", frozen {list(train.policy.frozen)}" if train.policy.frozen else ""
+        how += ", readout cache" if trainer.readout_cache else ""
         print(f"# {train.task}, {env.num_envs} envs, actor {actor}, T={train.timesteps}{how}, on {name}: "
               f"{iterations} iterations of {steps} steps")
-        print(f"  per iteration {per_it * 1e3:.1f} ms = collection {collect / iterations * 1e3:.1f} ms "
-              f"(of which actor inference {inference / iterations * 1e3:.1f} ms) + learning "
-              f"{learn / iterations * 1e3:.1f} ms; end-to-end {fps / 1e3:.1f}k env-steps/s")
+        ms = {k: v / iterations * 1e3 for k, v in dict(collect=collect, inference=inference, stepping=stepping,
+                                                        learn=learn, other=other).items()}
+        print(f"  per iteration {per_it * 1e3:.1f} ms = collection {ms['collect']:.1f} ms (of which actor inference "
+              f"{ms['inference']:.1f} ms, env stepping {ms['stepping']:.1f} ms, PPO's bookkeeping the rest "
+              f"{ms['collect'] - ms['inference'] - ms['stepping']:.1f} ms) + learning {ms['learn']:.1f} ms + "
+              f"update scoring and logging {ms['other']:.1f} ms; end-to-end {fps / 1e3:.1f}k env-steps/s")
         if opts["kernels"].lower() == "true" and train.device.startswith("cuda"):
             _kernel_table(trainer)
         if opts["trace"].lower() == "true":

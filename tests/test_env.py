@@ -611,6 +611,32 @@ def test_env_benchmark_prints_every_raw_baseline(capsys):
     assert "constraint rows per env" not in out  # C MuJoCo here: no MuJoCo Warp rows
 
 
+def test_env_benchmark_of_several_tasks_ends_with_one_table_of_them(capsys):
+    from tasks import benchmark
+
+    assert benchmark.main(["task=a1_flat,anymal_c_flat", "num_envs=2", "steps=2", "warmup=1", "device=cpu"]) == 0
+    out = capsys.readouterr().out
+    steps_per_s = [float(m.replace(",", "")) for m in re.findall(r"^env\.step \(random actions\)\s+[0-9.]+\s+([0-9,]+)$",
+                                                              out, re.M)]
+    assert len(steps_per_s) == 2
+    lines = out.splitlines()
+    start = lines.index(next(line for line in lines if line.startswith("# summary: 2 envs each")))
+    table = lines[start + 1:]
+    assert table[0].startswith("| task | env.step |") and table[1] == "|---|---|---|---|---|---|"
+    assert [row.split(" | ")[0] for row in table[2:4]] == ["| a1_flat", "| anymal_c_flat"] and len(table) == 4
+    for row, fps in zip(table[2:4], steps_per_s):
+        shown = float(re.search(r"ms, ([0-9.]+)k env-steps/s", row).group(1)) * 1e3
+        assert abs(shown - fps) <= 0.051e3 + 1e-3 * fps
+        assert sum(float(v) for v in row.rsplit(" | ", 1)[1].rstrip(" %|").split(" / ")) == pytest.approx(100, abs=0.5)
+
+
+def test_env_benchmark_checks_every_task_before_building_any():
+    from tasks import benchmark
+
+    with pytest.raises(SystemExit, match="unknown task 'a2'"):
+        benchmark.main(["task=a1_flat,a2", "num_envs=2", "device=cpu"])
+
+
 ROUGH_SMALL = {"terrain.num_rows": 2, "terrain.num_cols": 2, "terrain.max_init_terrain_level": 0}
 
 

@@ -1,6 +1,6 @@
 """`tools/profile.py train` on the CPU: every actor timed (the PopSAN, the PopSAN trained on its readout alone
-and the MLP), and the summary printed last (a job's output tail keeps every actor's figures, which the
-per-kernel tables had pushed out of a 40-line tail on 2026-12-15)."""
+with and without the readout cache, and the MLP), and the summary printed last (a job's output tail keeps
+every actor's figures, which the per-kernel tables had pushed out of a 40-line tail on 2026-12-15)."""
 
 from __future__ import annotations
 
@@ -10,21 +10,23 @@ from tool_loader import SMALL_A1_FLAT
 
 
 def test_the_train_benchmark_ends_with_every_actors_summary(capsys):
-    from tasks.train_benchmark import main
+    from tasks.train_benchmark import LABELS, main
 
+    actors = ["popsan", "popsan_readout", "popsan_readout_recompute", "mlp"]
     argv = [*SMALL_A1_FLAT, "policy.actor_hidden_dims=[32,16]", "timesteps=3", "iterations=1",
-            "actors=popsan,popsan_readout,mlp"]
+            f"actors={','.join(actors)}"]
     assert main(argv) == 0
     lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("#")]
     headers = [line for line in lines if " envs, actor " in line]
-    assert "frozen" not in headers[0] and "actor popsan_readout" in headers[1]
-    assert "frozen ['encoder', 'synapses']" in headers[1]
-    summary = re.compile(r"^# summary (popsan|popsan_readout|mlp): ([\d.]+) ms per iteration, ([\d.]+)k env-steps/s$")
-    matches = [summary.match(line) for line in lines[-5:-2]]
-    assert [m.group(1) for m in matches if m] == ["popsan", "popsan_readout", "mlp"]
+    assert "frozen" not in headers[0] and "actor popsan_readout," in headers[1]
+    assert "frozen ['encoder', 'synapses'], readout cache" in headers[1]
+    assert "frozen ['encoder', 'synapses']" in headers[2] and "readout cache" not in headers[2]
+    summary = re.compile(r"^# summary (\w+): ([\d.]+) ms per iteration, ([\d.]+)k env-steps/s$")
+    matches = [summary.match(line) for line in lines[-7:-3]]
+    assert [m.group(1) for m in matches if m] == actors
     per_it = {m.group(1): float(m.group(2)) for m in matches}
-    for line, (label, actor) in zip(lines[-2:], [("PopSAN", "popsan"), ("PopSAN (readout only)", "popsan_readout")]):
-        assert line.startswith(f"# {label} / MLP wall time per iteration: ")
+    for line, actor in zip(lines[-3:], actors[:3]):
+        assert line.startswith(f"# {LABELS[actor]} / MLP wall time per iteration: ")
         ratio = float(line.rsplit(":", 1)[1])
         assert abs(ratio - per_it[actor] / per_it["mlp"]) < 0.02 * ratio + 0.01
     for m in matches:  # 8 envs x 4 steps per iteration
