@@ -18,7 +18,7 @@ from omegaconf.errors import OmegaConfBaseException
 from . import registry
 from .registry import valid_keys
 from .config import LocomotionCfg, resolve_timing, validate
-from .param_groups import actor_groups, unknown_group
+from .param_groups import actor_groups, readout_cache_applies, unknown_group
 from .train_cfg import ACTORS, DISTILL_DEFAULTS, POPSAN_PPO_DEFAULTS, RMA_PHASES, RMA_TASK_DEFAULTS, TrainCfg
 
 
@@ -123,6 +123,7 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
     _check_kickstart(train)
     _check_amp(train)
     _check_frozen(train)
+    _check_graph_update(train)
     if train.policy.surrogate_half_width <= 0:
         raise ConfigError(f"policy.surrogate_half_width must be > 0, got {train.policy.surrogate_half_width}")
     if train.device == "auto":
@@ -155,6 +156,23 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
 
 
 RMA_ADOPTED = ("task", "actor", "timesteps", "stages", "final_timesteps", "policy")
+
+
+def _check_graph_update(train: TrainCfg) -> None:
+    """ppo.graph_update captures the whole minibatch step: its actor's update forward must be PyTorch alone
+    (warp_snn.ppo_graph), and it is PPO's plain loop on one device."""
+    if not train.ppo.graph_update:
+        return
+    if train.actor == "popsan" and not readout_cache_applies(train):
+        raise ConfigError("ppo.graph_update needs an actor whose update is PyTorch alone: actor=mlp, or a PopSAN "
+                          "with policy.frozen=[encoder,synapses] and policy.readout_cache=true (its update "
+                          "decodes stored rates)")
+    for clash, what in ((train.teacher is not None, "teacher= (distillation)"), (train.rma.phase != "off", "rma"),
+                        (train.kickstart.teacher is not None, "kickstart.teacher="), (train.multi_gpu, "multi_gpu"),
+                        # rsl-rl's normaliser rebinds its std tensor at each update: a graph would keep the old one
+                        (train.policy.obs_normalization, "policy.obs_normalization")):
+        if clash:
+            raise ConfigError(f"ppo.graph_update is single-device PPO; it does not combine with {what}")
 
 
 def _check_kickstart(train: TrainCfg) -> None:

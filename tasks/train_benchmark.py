@@ -2,7 +2,10 @@
 
 Times PPO iterations of each actor on the same task and card, one after the other (`actors=` also takes
 `popsan_readout`, the PopSAN with `policy.frozen=[encoder,synapses]`: PPO on its readout alone, decoding the
-rates the rollout recorded; `popsan_readout_recompute`, the same re-running the frozen layers): collection
+rates the rollout recorded; `popsan_readout_recompute`, the same re-running the frozen layers;
+`mlp_sync_free` and `popsan_readout_sync_free`, with `ppo.sync_free_update=true`; `mlp_graph` and
+`popsan_readout_graph`, with `ppo.graph_update=true`, warmed up one iteration more, as its capture takes
+the second update): collection
 (env stepping + actor inference + PPO's per-step bookkeeping), learning (PPO update), end-to-end env-steps/s,
 and a per-kernel table (launches, total and mean time) of one iteration from Warp's timing API (CUDA only).
 The actor inference share is measured by timing the actor alone on the rollout's observations, the env
@@ -27,10 +30,17 @@ from .param_groups import READOUT_ONLY
 from .trainer import Trainer
 
 # profile-only actor names: (actor, extra overrides)
+SYNC_FREE, GRAPH = "ppo.sync_free_update=true", "ppo.graph_update=true"
 VARIANTS = {"popsan_readout": ("popsan", [READOUT_ONLY]),
-            "popsan_readout_recompute": ("popsan", [READOUT_ONLY, "policy.readout_cache=false"])}
+            "popsan_readout_recompute": ("popsan", [READOUT_ONLY, "policy.readout_cache=false"]),
+            "popsan_readout_sync_free": ("popsan", [READOUT_ONLY, SYNC_FREE]),
+            "popsan_readout_graph": ("popsan", [READOUT_ONLY, GRAPH]),
+            "mlp_sync_free": ("mlp", [SYNC_FREE]), "mlp_graph": ("mlp", [GRAPH])}
 LABELS = {"popsan": "PopSAN", "popsan_readout": "PopSAN (readout only)",
-          "popsan_readout_recompute": "PopSAN (readout only, rates recomputed)"}
+          "popsan_readout_recompute": "PopSAN (readout only, rates recomputed)",
+          "popsan_readout_sync_free": "PopSAN (readout only, sync-free update)",
+          "popsan_readout_graph": "PopSAN (readout only, graphed update)",
+          "mlp_sync_free": "MLP (sync-free update)", "mlp_graph": "MLP (graphed update)"}
 
 
 def _parse(argv: list[str]) -> tuple[dict, list[str]]:
@@ -129,7 +139,7 @@ def main(argv: list[str]) -> int:
             env = LocomotionEnv(task, device=train.device)
         name = torch.cuda.get_device_name(train.device) if train.device.startswith("cuda") else "CPU"
         trainer = Trainer(train, task, env, log_dir=None)
-        trainer.learn(1)  # warm-up: compiles, allocator, graphs
+        trainer.learn(2 if train.ppo.graph_update else 1)  # warm-up: compiles, allocator, graphs
         steps = trainer.rsl_cfg["num_steps_per_env"]
         collect = learn = other = 0.0
         for _ in range(iterations):
@@ -150,6 +160,8 @@ def main(argv: list[str]) -> int:
                       if base == "popsan" and getattr(train.policy, flag))
         how += f", frozen {list(train.policy.frozen)}" if train.policy.frozen else ""
         how += ", readout cache" if trainer.readout_cache else ""
+        how += ", sync-free update" if train.ppo.sync_free_update else ""
+        how += ", graphed update" if train.ppo.graph_update else ""
         print(f"# {train.task}, {env.num_envs} envs, actor {actor}, T={train.timesteps}{how}, on {name}: "
               f"{iterations} iterations of {steps} steps")
         ms = {k: v / iterations * 1e3 for k, v in dict(collect=collect, inference=inference, stepping=stepping,

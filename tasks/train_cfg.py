@@ -49,6 +49,14 @@ class PPOCfg:
     # (warp_snn.ppo_loop.SurrogatePPO): a pull back toward the rollout's policy on the samples the clip no longer
     # holds, which a spiking actor's jumping mean leaves most of (docs/benchmarks.md). 0 is rsl-rl's PPO exactly.
     kl_coef: float = 0.0
+    # the update's KL-adaptive rate decided on the device (warp_snn.ppo_loop.DeviceRate; fused Adam on CUDA)
+    # instead of on the host after each minibatch, which waits for the GPU 20 times per update: the same rates
+    # and losses (on the CPU the same steps too)
+    sync_free_update: bool = False
+    # each minibatch step replayed from one CUDA graph (warp_snn.ppo_graph; implies sync_free_update): for
+    # actors whose update is PyTorch alone (the MLP, a PopSAN with policy.readout_cache), single-GPU PPO
+    # without kickstart; the first update runs eagerly, the second captures
+    graph_update: bool = False
 
 
 @dataclass

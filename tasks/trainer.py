@@ -66,11 +66,11 @@ def rsl_rl_config(train: TrainCfg) -> dict:
     steps = ppo.pop("num_steps_per_env")
     if train.kickstart.teacher is not None:  # PPO with a teacher's pull (tasks/kickstart.py), any kl_coef
         algorithm = {"class_name": kickstart.ALGORITHM, "kickstart_coef": train.kickstart.coef}
-    elif algorithm["class_name"] == "PPO":  # rsl-rl's own PPO unless the KL penalty is asked for
-        if ppo["kl_coef"] != 0.0:
+    elif algorithm["class_name"] == "PPO":  # rsl-rl's own PPO unless the KL penalty or the sync-free update
+        if ppo["kl_coef"] != 0.0 or ppo["sync_free_update"] or ppo["graph_update"]:
             algorithm = {"class_name": KL_PENALTY_PPO}
         else:
-            del ppo["kl_coef"]
+            del ppo["kl_coef"], ppo["sync_free_update"], ppo["graph_update"]
     return {
         "num_steps_per_env": steps,
         "save_interval": train.save_interval,

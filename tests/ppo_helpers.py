@@ -5,19 +5,21 @@ from __future__ import annotations
 import torch
 
 
-def fill_rollout(alg, make_obs, num_envs: int, steps: int, seed: int = 1, reward_scale: float = 1.0) -> None:
+def fill_rollout(alg, make_obs, num_envs: int, steps: int, seed: int = 1, reward_scale: float = 1.0,
+                 device: str = "cpu") -> None:
     """Fill `alg`'s storage through act / process_env_step / compute_returns with observations from
-    `make_obs(generator)` and Gaussian rewards (times `reward_scale`), seeded."""
+    `make_obs(generator)` and Gaussian rewards (times `reward_scale`), seeded, drawn on the CPU and handed to
+    `alg` on `device`."""
     generator = torch.Generator().manual_seed(seed)
     torch.manual_seed(seed)
     alg.train_mode()
     with torch.inference_mode():
-        obs = make_obs(generator)
+        obs = make_obs(generator).to(device)
         for _ in range(steps):
             alg.act(obs)
-            obs = make_obs(generator)
-            rewards = torch.randn(num_envs, generator=generator) * reward_scale
-            alg.process_env_step(obs, rewards, torch.zeros(num_envs, dtype=torch.long), {})
+            obs = make_obs(generator).to(device)
+            rewards = (torch.randn(num_envs, generator=generator) * reward_scale).to(device)
+            alg.process_env_step(obs, rewards, torch.zeros(num_envs, dtype=torch.long, device=device), {})
         alg.compute_returns(obs)
 
 

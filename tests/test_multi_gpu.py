@@ -6,16 +6,19 @@ import os
 import subprocess
 import sys
 
+import pytest
 import torch
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def test_two_ranks_hold_identical_actor_weights_after_updates(tmp_path):
+# the second: the KL-adaptive rate decided on each rank's device from the all-reduced KL, then broadcast
+@pytest.mark.parametrize("update", [[], ["ppo.sync_free_update=true", "ppo.schedule=adaptive"]])
+def test_two_ranks_hold_identical_actor_weights_after_updates(tmp_path, update):
     motion = os.path.join(os.path.dirname(HERE), "checkpoints", "motions", "a1_flat_mlp_gait.npz")
     argv = ["task=a1_flat", "num_envs=4", "device=cpu", "max_iterations=2", "ppo.num_steps_per_env=4",
             "policy.actor_hidden_dims=[32,16]", "policy.critic_hidden_dims=[32,16]", "timesteps=2",
-            f"amp.motion={motion}", "amp.discr_hidden_dims=[16]"]  # with AMP's discriminator, which syncs too
+            f"amp.motion={motion}", "amp.discr_hidden_dims=[16]", *update]  # with AMP's discriminator, which syncs too
     cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
            os.path.join(HERE, "distributed_worker.py"), str(tmp_path), *argv]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}

@@ -42,10 +42,10 @@ def test_ppo_moves_only_the_readout_and_std_when_the_spiking_part_is_frozen(caps
     assert plain["mlp.synapses.0.weight"] and plain["mlp.encoder_mean"]
 
 
-def _readout_run(cache: bool, monkeypatch, iterations: int = 2):
+def _readout_run(cache: bool, monkeypatch, iterations: int = 2, extra: tuple = ()):
     """A readout-only PopSAN run of `iterations`, counting the spiking forwards its PPO updates run."""
     trainer, _ = cpu_trainer([*SMALL_POPSAN, "policy.frozen=[encoder,synapses]", f"policy.readout_cache={cache}",
-                              f"max_iterations={iterations}"])
+                              f"max_iterations={iterations}", *extra])
     popsan = trainer.alg.actor.popsan
     eager, calls = popsan._eager_forward, []
 
@@ -82,6 +82,31 @@ def test_the_readout_cache_trains_the_same_readout_without_rerunning_the_spiking
     assert decoded[0] > 0 and not actor._decode_stored
     for a, b in zip(decoded, recomputed):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-7)
+
+
+def test_the_graphed_update_of_the_readout_takes_the_same_steps(monkeypatch):
+    """ppo.graph_update with the readout cache (the update is PyTorch alone): three iterations, the last two
+    through the tensors a CUDA graph replays (eagerly on the CPU), end where the plain update's do."""
+    graphed, forwards = _readout_run(True, monkeypatch, 3, ("ppo.graph_update=true", "ppo.schedule=adaptive"))
+    plain, _ = _readout_run(True, monkeypatch, 3, ("ppo.schedule=adaptive",))
+    assert forwards == 0 and graphed.alg.graph_step.static is not None and type(plain.alg).__name__ == "PPO"
+    assert graphed.alg.learning_rate == plain.alg.learning_rate
+    for module in ("actor", "critic"):
+        for (name, a), (_, b) in zip(getattr(graphed.alg, module).named_parameters(),
+                                     getattr(plain.alg, module).named_parameters()):
+            assert torch.equal(a, b), name
+
+
+@pytest.mark.parametrize("extra, message", [
+    ([], "ppo.graph_update needs an actor whose update is PyTorch alone"),  # the whole PopSAN trains
+    (["policy.frozen=[encoder,synapses]", "policy.readout_cache=false"], "needs an actor whose update"),
+    (["actor=mlp", "multi_gpu=true"], "does not combine with multi_gpu"),
+    (["actor=mlp", "policy.obs_normalization=true"], "does not combine with policy.obs_normalization"),
+])
+def test_the_graphed_update_refuses_what_a_capture_cannot_hold(extra, message, capsys):
+    assert load_tool("train").main([*SMALL_POPSAN, "ppo.graph_update=true", *extra, "max_iterations=1",
+                                    "log_root=/tmp/never_written"]) == 2
+    assert message in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("extra", [[], ["policy.frozen=[encoder]"], ["policy.frozen=[encoder,synapses]",

@@ -13,6 +13,7 @@ from tensordict import TensorDict
 from tasks.train_cfg import TrainCfg
 from tasks.trainer import KL_PENALTY_PPO, rsl_rl_config
 from tasks.policy_shift import policy_shift
+from warp_snn.ppo_loop import DeviceRate, fused_adam_twin
 
 NUM_ENVS, STEPS, OBS_DIM, ACT_DIM = 8, 6, 5, 3
 GAUSSIAN = {"class_name": "GaussianDistribution", "init_std": 0.5}
@@ -32,7 +33,7 @@ def _obs(generator) -> TensorDict:
     return TensorDict({"policy": torch.randn(NUM_ENVS, OBS_DIM, generator=generator) * 2}, batch_size=[NUM_ENVS])
 
 
-def _build(alg_class: str, actor: dict = MLP_ACTOR, **alg_kw):
+def _build(alg_class: str, actor: dict = MLP_ACTOR, device: str = "cpu", **alg_kw):
     cfg = {
         "algorithm": {"class_name": alg_class, "num_learning_epochs": 2, "num_mini_batches": 2,
                       "learning_rate": 3e-3, **alg_kw},
@@ -43,7 +44,7 @@ def _build(alg_class: str, actor: dict = MLP_ACTOR, **alg_kw):
         "multi_gpu": None,
     }
     torch.manual_seed(0)
-    return PPO.construct_algorithm(_obs(torch.Generator().manual_seed(0)), TinyEnv(), cfg, "cpu")
+    return PPO.construct_algorithm(_obs(torch.Generator().manual_seed(0)).to(device), TinyEnv(), cfg, device)
 
 
 def _same_weights(dst, src) -> None:
@@ -116,10 +117,130 @@ def test_a_large_penalty_holds_a_spiking_actor_near_its_rollout_policy():
     assert realised[30.0] < 0.5 * realised[0.0], realised
 
 
+@pytest.mark.parametrize("kl_coef", [0.0, 0.5])
+def test_the_sync_free_update_takes_rsl_rls_steps_and_rates_exactly(kl_coef):
+    """The adaptive rate decided on the device (DeviceRate) moves as rsl-rl's host-side rule does, and on the
+    CPU every Adam step is the same: identical weights, losses and final rate after two updates. The rate of
+    3e-3 against desired_kl 1e-3 moves."""
+    plain = _build(KL_PENALTY_PPO, kl_coef=kl_coef, desired_kl=1e-3)
+    ours = _build(KL_PENALTY_PPO, kl_coef=kl_coef, desired_kl=1e-3, sync_free_update=True)
+    assert ours.device_rate is not None and plain.device_rate is None
+    rates = []
+    for seed in (1, 2):
+        losses_plain, losses_ours = paired_updates(plain, ours, lambda alg: _rollout(alg, seed), seed=seed + 4)
+        assert losses_ours == losses_plain
+        assert ours.learning_rate == plain.learning_rate
+        rates.append(plain.learning_rate)
+        for p, q in zip([*plain.actor.parameters(), *plain.critic.parameters()],
+                        [*ours.actor.parameters(), *ours.critic.parameters()]):
+            assert torch.equal(p, q)
+    assert rates[0] != 3e-3  # the rule moved the rate (both directions: the next test)
+    assert all(isinstance(g["lr"], float) for g in ours.optimizer.param_groups)  # floats again for checkpoints
+
+
+@pytest.mark.parametrize("schedule", ["adaptive", "fixed"])
+def test_the_graphed_update_takes_the_plain_updates_steps_exactly(schedule):
+    """ppo.graph_update: the first update eager, then every step on the minibatch copied into the tensors a
+    CUDA graph replays (on the CPU run eagerly through those tensors): the same steps as rsl-rl's loop."""
+    plain = _build(KL_PENALTY_PPO, desired_kl=1e-3, schedule=schedule)
+    ours = _build(KL_PENALTY_PPO, desired_kl=1e-3, schedule=schedule, graph_update=True)
+    assert ours.graph_step is not None and ours.device_rate is not None
+    for seed in (1, 2, 3):
+        losses_plain, losses_ours = paired_updates(plain, ours, lambda alg: _rollout(alg, seed), seed=seed + 4)
+        assert losses_ours == losses_plain
+        assert ours.learning_rate == plain.learning_rate
+        for p, q in zip([*plain.actor.parameters(), *plain.critic.parameters()],
+                        [*ours.actor.parameters(), *ours.critic.parameters()]):
+            assert torch.equal(p, q)
+    assert ours.graph_step.static is not None  # the last two updates went through the copied minibatch
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+@pytest.mark.parametrize("graph_update", [False, True])
+def test_on_cuda_the_sync_free_and_graphed_updates_step_as_rsl_rls(graph_update):
+    """On the GPU: fused Adam reading the rate from a device tensor, and (graph_update) the step captured at the
+    second update and replayed: the same rates, and weights within fused Adam's rounding of the plain loop's."""
+    plain = _build(KL_PENALTY_PPO, device="cuda", desired_kl=1e-3)
+    ours = _build(KL_PENALTY_PPO, device="cuda", desired_kl=1e-3, sync_free_update=True, graph_update=graph_update)
+    assert ours.optimizer.param_groups[0]["fused"]
+    for seed in (1, 2, 3):
+        losses_plain, losses_ours = paired_updates(
+            plain, ours, lambda alg: fill_rollout(alg, _obs, NUM_ENVS, STEPS, seed, 3.0, device="cuda"), seed=seed + 4)
+        assert losses_ours == pytest.approx(losses_plain, rel=1e-4, abs=1e-6)
+        assert ours.learning_rate == pytest.approx(plain.learning_rate, rel=1e-6)
+        for p, q in zip([*plain.actor.parameters(), *plain.critic.parameters()],
+                        [*ours.actor.parameters(), *ours.critic.parameters()]):
+            torch.testing.assert_close(q, p, rtol=1e-4, atol=1e-5)
+    if graph_update:
+        assert ours.graph_step.graph is not None  # captured, and replayed for the last two updates
+    else:
+        assert ours.graph_step is None
+
+
+def test_the_device_rate_follows_rsl_rls_rule_at_its_bounds():
+    param = torch.nn.Parameter(torch.zeros(2))
+    opt = torch.optim.Adam([param], lr=1.0)
+    for float32_groups in (False, True):
+        rate = DeviceRate(opt, "cpu", float32_groups=float32_groups)
+        for start, kl, expect in [(1.2e-5, 1.0, 1e-5), (8e-3, 0.0001, 1e-2), (1e-3, 0.02, 1e-3 / 1.5),
+                                  (1e-3, 0.001, 1e-3 * 1.5), (1e-3, 0.0, 1e-3), (1e-3, 0.005, 1e-3)]:
+            rate.begin(start)
+            assert opt.param_groups[0]["lr"] is rate.group_rate
+            rate.adapt(torch.tensor(kl), desired_kl=0.005)
+            assert float(rate.rate) == expect
+            assert float(rate.group_rate) == pytest.approx(expect, rel=1e-7)
+            assert rate.end() == expect and opt.param_groups[0]["lr"] == expect
+
+
+def test_the_fused_twin_steps_as_adam_and_stays_fused_after_loading_a_checkpoint():
+    """CUDA's sync-free update steps a fused Adam reading a tensor rate; here on the CPU (fused Adam runs there
+    too): it steps as the unfused Adam does, and loading an unfused optimizer's state (a checkpoint of a run
+    without the option) keeps it fused, with its step counts where fused Adam wants them."""
+    torch.manual_seed(0)
+    weights = [torch.randn(5, 3), torch.randn(3)]
+    plain_params = [torch.nn.Parameter(w.clone()) for w in weights]
+    plain = torch.optim.Adam(plain_params, lr=1e-2)
+    twin_params = [torch.nn.Parameter(w.clone()) for w in weights]
+    twin = fused_adam_twin(torch.optim.Adam(twin_params, lr=1e-2))
+    assert twin.param_groups[0]["fused"] and twin.param_groups[0]["params"] == twin_params
+    rate = DeviceRate(twin, "cpu", float32_groups=True)
+
+    def step(opt, params, lr):
+        for p in params:
+            p.grad = torch.sin(p.detach() * 3.0) + 0.1
+        opt.step()
+
+    for i in range(3):
+        rate.begin(1e-2 / (i + 1))
+        step(twin, twin_params, None)
+        rate.end()
+        plain.param_groups[0]["lr"] = 1e-2 / (i + 1)
+        step(plain, plain_params, None)
+    for p, q in zip(plain_params, twin_params):
+        torch.testing.assert_close(q, p, rtol=1e-5, atol=1e-6)
+    twin.load_state_dict(copy.deepcopy(plain.state_dict()))  # unfused: fused=False, foreach=None in its group
+    group = twin.param_groups[0]
+    assert group["fused"] and not group["foreach"]
+    assert all(twin.state[p]["step"].dtype == torch.float32 for p in twin_params)
+    rate.begin(5e-3)
+    step(twin, twin_params, None)
+    plain.param_groups[0]["lr"] = 5e-3
+    step(plain, plain_params, None)
+    for p, q in zip(plain_params, twin_params):
+        torch.testing.assert_close(q, p, rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="needs Adam or AdamW"):
+        fused_adam_twin(torch.optim.SGD(plain_params, lr=0.1))
+
+
 def test_training_config_selects_the_penalised_ppo_only_when_asked():
     train = TrainCfg()
     cfg = rsl_rl_config(train)
     assert cfg["algorithm"]["class_name"] == "PPO" and "kl_coef" not in cfg["algorithm"]
+    assert "sync_free_update" not in cfg["algorithm"]
+    train.ppo.sync_free_update = True  # rsl-rl's PPO has no such option: ours, with kl_coef 0
+    cfg = rsl_rl_config(train)
+    assert cfg["algorithm"]["class_name"] == KL_PENALTY_PPO and cfg["algorithm"]["sync_free_update"]
+    train.ppo.sync_free_update = False
     train.ppo.kl_coef = 1.5
     cfg = rsl_rl_config(train)
     assert cfg["algorithm"]["class_name"] == KL_PENALTY_PPO and cfg["algorithm"]["kl_coef"] == 1.5
