@@ -30,7 +30,9 @@ from .train_cfg import TrainCfg, stage_timesteps
 POPSAN_ACTOR = "warp_snn.rsl_rl_actor:PopSANActorModel"
 MULTISTAGE_ACTOR = "warp_snn.rsl_rl_multistage:MultiStagePopSANActorModel"
 AUX_PPO = "warp_snn.aux_ppo:AuxiliaryPPO"
-KL_PENALTY_PPO = "warp_snn.ppo_loop:SurrogatePPO"
+# rsl-rl's PPO loop as ours (warp_snn/ppo_loop.py): its steps exactly, with the loss sums kept on the device, the
+# KL penalty and the sync-free and graphed updates as options
+SURROGATE_PPO = "warp_snn.ppo_loop:SurrogatePPO"
 RMA_ACTORS = {"popsan": "tasks.rma:RMAPopSANActorModel", "mlp": "tasks.rma:RMAMLPActorModel"}
 
 
@@ -38,7 +40,7 @@ def rsl_rl_config(train: TrainCfg) -> dict:
     """The rsl-rl 5.5 runner/algorithm dict for `train`."""
     p = train.policy
     distribution = {"class_name": "GaussianDistribution", "init_std": p.init_noise_std}
-    algorithm = {"class_name": "PPO"}
+    algorithm = {"class_name": SURROGATE_PPO}
     if train.actor == "popsan":
         actor = {"class_name": POPSAN_ACTOR, "hidden_dims": list(p.actor_hidden_dims), "pop_dim": p.pop_dim,
                  "timesteps": train.timesteps, "mean_range": list(p.mean_range), "std_init": p.encoder_std,
@@ -66,11 +68,6 @@ def rsl_rl_config(train: TrainCfg) -> dict:
     steps = ppo.pop("num_steps_per_env")
     if train.kickstart.teacher is not None:  # PPO with a teacher's pull (tasks/kickstart.py), any kl_coef
         algorithm = {"class_name": kickstart.ALGORITHM, "kickstart_coef": train.kickstart.coef}
-    elif algorithm["class_name"] == "PPO":  # rsl-rl's own PPO unless the KL penalty or the sync-free update
-        if ppo["kl_coef"] != 0.0 or ppo["sync_free_update"] or ppo["graph_update"]:
-            algorithm = {"class_name": KL_PENALTY_PPO}
-        else:
-            del ppo["kl_coef"], ppo["sync_free_update"], ppo["graph_update"]
     return {
         "num_steps_per_env": steps,
         "save_interval": train.save_interval,

@@ -89,7 +89,7 @@ def test_the_graphed_update_of_the_readout_takes_the_same_steps(monkeypatch):
     through the tensors a CUDA graph replays (eagerly on the CPU), end where the plain update's do."""
     graphed, forwards = _readout_run(True, monkeypatch, 3, ("ppo.graph_update=true", "ppo.schedule=adaptive"))
     plain, _ = _readout_run(True, monkeypatch, 3, ("ppo.schedule=adaptive",))
-    assert forwards == 0 and graphed.alg.graph_step.static is not None and type(plain.alg).__name__ == "PPO"
+    assert forwards == 0 and graphed.alg.graph_step.static is not None and plain.alg.graph_step is None
     assert graphed.alg.learning_rate == plain.alg.learning_rate
     for module in ("actor", "critic"):
         for (name, a), (_, b) in zip(getattr(graphed.alg, module).named_parameters(),

@@ -11,7 +11,7 @@ from ppo_helpers import fill_rollout, paired_updates
 from tensordict import TensorDict
 
 from tasks.train_cfg import TrainCfg
-from tasks.trainer import KL_PENALTY_PPO, rsl_rl_config
+from tasks.trainer import SURROGATE_PPO, rsl_rl_config
 from tasks.policy_shift import policy_shift
 from warp_snn.ppo_loop import DeviceRate, fused_adam_twin
 
@@ -67,7 +67,7 @@ def _realised_kl(alg) -> float:
 @pytest.mark.parametrize("schedule", ["adaptive", "fixed"])
 def test_without_the_penalty_it_is_rsl_rls_ppo_exactly(schedule):
     plain = _build("PPO", schedule=schedule)
-    ours = _build(KL_PENALTY_PPO, schedule=schedule, kl_coef=0.0)
+    ours = _build(SURROGATE_PPO, schedule=schedule, kl_coef=0.0)
     losses_plain, losses_ours = paired_updates(plain, ours, _rollout)
     assert losses_ours == losses_plain  # no kl_penalty key either
     for (name, p), q in zip([*plain.actor.named_parameters(), *plain.critic.named_parameters()],
@@ -80,7 +80,7 @@ def test_the_penalty_is_the_kl_of_each_minibatch_against_the_rollout_policy():
     """One minibatch, two epochs: the first step sees KL 0 (and no gradient from it: plain PPO's step), the
     second the KL of the once-stepped policy, which a plain one-epoch update reproduces."""
     kw = dict(num_learning_epochs=2, num_mini_batches=1, schedule="fixed")
-    penalised = _build(KL_PENALTY_PPO, kl_coef=2.0, **kw)
+    penalised = _build(SURROGATE_PPO, kl_coef=2.0, **kw)
     once = _build("PPO", **{**kw, "num_learning_epochs": 1})
     _same_weights(once, penalised)
     for alg in (penalised, once):
@@ -101,7 +101,7 @@ def test_a_large_penalty_holds_a_spiking_actor_near_its_rollout_policy():
     realised = {}
     reference = None
     for coef in (0.0, 30.0):
-        alg = _build(KL_PENALTY_PPO, actor=POPSAN_ACTOR, kl_coef=coef, schedule="fixed", learning_rate=1e-2,
+        alg = _build(SURROGATE_PPO, actor=POPSAN_ACTOR, kl_coef=coef, schedule="fixed", learning_rate=1e-2,
                      num_learning_epochs=4)
         if reference is None:
             reference = alg
@@ -122,8 +122,8 @@ def test_the_sync_free_update_takes_rsl_rls_steps_and_rates_exactly(kl_coef):
     """The adaptive rate decided on the device (DeviceRate) moves as rsl-rl's host-side rule does, and on the
     CPU every Adam step is the same: identical weights, losses and final rate after two updates. The rate of
     3e-3 against desired_kl 1e-3 moves."""
-    plain = _build(KL_PENALTY_PPO, kl_coef=kl_coef, desired_kl=1e-3)
-    ours = _build(KL_PENALTY_PPO, kl_coef=kl_coef, desired_kl=1e-3, sync_free_update=True)
+    plain = _build(SURROGATE_PPO, kl_coef=kl_coef, desired_kl=1e-3)
+    ours = _build(SURROGATE_PPO, kl_coef=kl_coef, desired_kl=1e-3, sync_free_update=True)
     assert ours.device_rate is not None and plain.device_rate is None
     rates = []
     for seed in (1, 2):
@@ -142,8 +142,8 @@ def test_the_sync_free_update_takes_rsl_rls_steps_and_rates_exactly(kl_coef):
 def test_the_graphed_update_takes_the_plain_updates_steps_exactly(schedule):
     """ppo.graph_update: the first update eager, then every step on the minibatch copied into the tensors a
     CUDA graph replays (on the CPU run eagerly through those tensors): the same steps as rsl-rl's loop."""
-    plain = _build(KL_PENALTY_PPO, desired_kl=1e-3, schedule=schedule)
-    ours = _build(KL_PENALTY_PPO, desired_kl=1e-3, schedule=schedule, graph_update=True)
+    plain = _build("PPO", desired_kl=1e-3, schedule=schedule)  # rsl-rl's own
+    ours = _build(SURROGATE_PPO, desired_kl=1e-3, schedule=schedule, graph_update=True)
     assert ours.graph_step is not None and ours.device_rate is not None
     for seed in (1, 2, 3):
         losses_plain, losses_ours = paired_updates(plain, ours, lambda alg: _rollout(alg, seed), seed=seed + 4)
@@ -160,8 +160,8 @@ def test_the_graphed_update_takes_the_plain_updates_steps_exactly(schedule):
 def test_on_cuda_the_sync_free_and_graphed_updates_step_as_rsl_rls(graph_update):
     """On the GPU: fused Adam reading the rate from a device tensor, and (graph_update) the step captured at the
     second update and replayed: the same rates, and weights within fused Adam's rounding of the plain loop's."""
-    plain = _build(KL_PENALTY_PPO, device="cuda", desired_kl=1e-3)
-    ours = _build(KL_PENALTY_PPO, device="cuda", desired_kl=1e-3, sync_free_update=True, graph_update=graph_update)
+    plain = _build("PPO", device="cuda", desired_kl=1e-3)  # rsl-rl's own
+    ours = _build(SURROGATE_PPO, device="cuda", desired_kl=1e-3, sync_free_update=True, graph_update=graph_update)
     assert ours.optimizer.param_groups[0]["fused"]
     for seed in (1, 2, 3):
         losses_plain, losses_ours = paired_updates(
@@ -232,18 +232,14 @@ def test_the_fused_twin_steps_as_adam_and_stays_fused_after_loading_a_checkpoint
         fused_adam_twin(torch.optim.SGD(plain_params, lr=0.1))
 
 
-def test_training_config_selects_the_penalised_ppo_only_when_asked():
+def test_training_config_selects_our_loop_with_its_options():
     train = TrainCfg()
+    cfg = rsl_rl_config(train)  # rsl-rl's steps exactly (the first test), the losses read once per update
+    assert cfg["algorithm"]["class_name"] == SURROGATE_PPO and cfg["algorithm"]["kl_coef"] == 0.0
+    assert not cfg["algorithm"]["sync_free_update"] and not cfg["algorithm"]["graph_update"]
+    train.ppo.kl_coef, train.ppo.sync_free_update = 1.5, True
     cfg = rsl_rl_config(train)
-    assert cfg["algorithm"]["class_name"] == "PPO" and "kl_coef" not in cfg["algorithm"]
-    assert "sync_free_update" not in cfg["algorithm"]
-    train.ppo.sync_free_update = True  # rsl-rl's PPO has no such option: ours, with kl_coef 0
-    cfg = rsl_rl_config(train)
-    assert cfg["algorithm"]["class_name"] == KL_PENALTY_PPO and cfg["algorithm"]["sync_free_update"]
-    train.ppo.sync_free_update = False
-    train.ppo.kl_coef = 1.5
-    cfg = rsl_rl_config(train)
-    assert cfg["algorithm"]["class_name"] == KL_PENALTY_PPO and cfg["algorithm"]["kl_coef"] == 1.5
+    assert cfg["algorithm"]["kl_coef"] == 1.5 and cfg["algorithm"]["sync_free_update"]
     train.stages = 2  # the multi-stage network's AuxiliaryPPO takes the penalty too
     cfg = rsl_rl_config(train)
     assert cfg["algorithm"]["class_name"] == "warp_snn.aux_ppo:AuxiliaryPPO" and cfg["algorithm"]["kl_coef"] == 1.5
@@ -252,4 +248,4 @@ def test_training_config_selects_the_penalised_ppo_only_when_asked():
 def test_a_negative_or_non_finite_coefficient_is_refused():
     for bad in (-1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="kl_coef must be finite and >= 0"):
-            _build(KL_PENALTY_PPO, kl_coef=bad)
+            _build(SURROGATE_PPO, kl_coef=bad)
