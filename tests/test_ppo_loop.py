@@ -249,3 +249,8 @@ def test_a_negative_or_non_finite_coefficient_is_refused():
     for bad in (-1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="kl_coef must be finite and >= 0"):
             _build(SURROGATE_PPO, kl_coef=bad)
+
+
+def test_the_graphed_update_refuses_what_its_copies_would_miss():
+    with pytest.raises(ValueError, match="per-minibatch advantage normalisation"):
+        _build(SURROGATE_PPO, graph_update=True, normalize_advantage_per_mini_batch=True)

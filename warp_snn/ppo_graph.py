@@ -13,8 +13,8 @@ on its first minibatch and replays it for every minibatch from then on. On the C
 the same path through the copied tensors eagerly: the steps are then those of the plain update exactly (the
 tests check it), which is what the captured graph replays on CUDA.
 
-What a captured step cannot hold is refused when the algorithm is built: RND, symmetry augmentation and
-multi-GPU all-reduces. The actor's update forward must be PyTorch alone (an MLP, or a PopSAN decoding its
+What a captured step cannot hold is refused when the algorithm is built: RND, symmetry augmentation,
+per-minibatch advantage normalisation and multi-GPU all-reduces. The actor's update forward must be PyTorch alone (an MLP, or a PopSAN decoding its
 stored rates, `policy.readout_cache`): the trainer checks that (tasks/trainer.py).
 """
 
@@ -52,6 +52,8 @@ class GraphedMinibatchStep:
     def __init__(self, alg) -> None:
         if alg.rnd or alg.symmetry or alg.is_multi_gpu:
             raise ValueError("ppo.graph_update: RND, symmetry and multi-GPU updates cannot be captured")
+        if alg.normalize_advantage_per_mini_batch:  # rebinds the batch's advantages: later copies would miss
+            raise ValueError("ppo.graph_update: per-minibatch advantage normalisation is not supported")
         if alg.actor.is_recurrent or alg.critic.is_recurrent:
             raise ValueError("ppo.graph_update: recurrent actors or critics are not supported")
         self.alg = alg
