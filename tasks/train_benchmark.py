@@ -10,7 +10,8 @@ the second update): collection
 and a per-kernel table (launches, total and mean time) of one iteration from Warp's timing API (CUDA only).
 The actor inference share is measured by timing the actor alone on the rollout's observations, the env
 stepping by replaying the last rollout's actions; the rest of the collection is rsl-rl's per-step
-bookkeeping (critic, sampling, storage) and the episode statistics. Scoring the update's policy shift and
+bookkeeping (critic, sampling, storage) and the episode statistics. The replayed steps run once more with
+each env phase synchronised (physics, observations, rewards, resets, as `profile.py env` splits them). Scoring the update's policy shift and
 logging come on top (the end-to-end figure counts every part).
 `trace=true` also prints torch.profiler's per-op table of one PPO update (`alg.update()` only, after a
 rollout), sorted by GPU time on CUDA: where the learning phase's time goes beyond the Warp kernels.
@@ -69,9 +70,11 @@ def _actor_inference_time(trainer: Trainer, steps: int) -> float:
     return time.perf_counter() - t0
 
 
-def _env_step_time(trainer: Trainer, steps: int) -> float:
+def _env_step_time(trainer: Trainer, steps: int) -> tuple[float, dict[str, float]]:
     """Seconds for `steps` env steps alone, replaying the last rollout's actions (the policy's action statistics,
-    not random ones, which reset and load the solver differently)."""
+    not random ones, which reset and load the solver differently); then the seconds of each env phase
+    (physics, rewards, resets, observations) over as many replayed steps with every phase synchronised
+    (`env.profile`): their sum above the first figure is the host work the unsynchronised step hides."""
     env, actions = trainer.env, trainer.alg.storage.actions
     with torch.inference_mode():
         env.step(actions[0])
@@ -80,7 +83,18 @@ def _env_step_time(trainer: Trainer, steps: int) -> float:
         for i in range(steps):
             env.step(actions[i % actions.shape[0]])
         _sync(trainer.device)
-    return time.perf_counter() - t0
+        elapsed = time.perf_counter() - t0
+        env.profile, saved = True, dict(env.timers)
+        for key in env.timers:
+            env.timers[key] = 0.0
+        try:
+            for i in range(steps):
+                env.step(actions[i % actions.shape[0]])
+        finally:
+            env.profile = False
+        phases = dict(env.timers)
+        env.timers.update(saved)
+    return elapsed, phases
 
 
 def _kernel_table(trainer: Trainer) -> None:
@@ -152,7 +166,8 @@ def main(argv: list[str]) -> int:
             learn += trainer.last_learn_time
             other += total - trainer.last_collect_time - trainer.last_learn_time
         inference = _actor_inference_time(trainer, steps) * iterations
-        stepping = _env_step_time(trainer, steps) * iterations
+        stepping, phases = _env_step_time(trainer, steps)
+        stepping *= iterations
         per_it = (collect + learn + other) / iterations
         fps = steps * env.num_envs / per_it
         results[actor] = (per_it, fps)
@@ -170,6 +185,9 @@ def main(argv: list[str]) -> int:
               f"{ms['inference']:.1f} ms, env stepping {ms['stepping']:.1f} ms, PPO's bookkeeping the rest "
               f"{ms['collect'] - ms['inference'] - ms['stepping']:.1f} ms) + learning {ms['learn']:.1f} ms + "
               f"update scoring and logging {ms['other']:.1f} ms; end-to-end {fps / 1e3:.1f}k env-steps/s")
+        split = ", ".join(f"{k} {v / steps * 1e3:.2f}" for k, v in phases.items())
+        print(f"  env phases per step, each synchronised (replayed actions): {split} ms; sum "
+              f"{sum(phases.values()) / steps * 1e3:.2f} ms against {ms['stepping'] / steps:.2f} ms unsynchronised")
         if opts["kernels"].lower() == "true" and train.device.startswith("cuda"):
             _kernel_table(trainer)
         if opts["trace"].lower() == "true":

@@ -16,7 +16,14 @@ def test_the_train_benchmark_ends_with_every_actors_summary(capsys):
     argv = [*SMALL_A1_FLAT, "policy.actor_hidden_dims=[32,16]", "timesteps=3", "iterations=1",
             f"actors={','.join(actors)}"]
     assert main(argv) == 0
-    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("#")]
+    out = capsys.readouterr().out
+    lines = [line for line in out.splitlines() if line.startswith("#")]
+    phases = re.findall(r"env phases per step, each synchronised \(replayed actions\): physics ([\d.]+), "
+                        r"observations ([\d.]+), rewards ([\d.]+), resets ([\d.]+) ms; sum ([\d.]+) ms", out)
+    assert len(phases) == len(actors)
+    for row in phases:
+        physics, *_, total = map(float, row)
+        assert 0 < physics <= total and abs(sum(map(float, row[:4])) - total) < 0.05
     headers = [line for line in lines if " envs, actor " in line]
     assert "frozen" not in headers[0] and "actor popsan_readout," in headers[1]
     assert "frozen ['encoder', 'synapses'], readout cache" in headers[1]
