@@ -19,6 +19,7 @@ def a1_cfg() -> LocomotionCfg:
     a = cfg.asset
     a.urdf = "a1_description/urdf/a1.urdf"
     a.foot_name = "foot"
+    a.mirror_flip_joints = ("hip_joint",)  # abduction; thigh and calf pitch
     a.keep_fixed_joints = ("foot_fixed",)  # feet stay bodies of their own (contact sensing)
     a.penalize_contacts_on = ("thigh", "calf")
     a.terminate_after_contacts_on = ("base",)

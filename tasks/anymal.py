@@ -31,6 +31,7 @@ def _anymal(name: str, urdf: str, foot_joint: str) -> LocomotionCfg:
     a = cfg.asset
     a.urdf = urdf
     a.foot_name = "FOOT"
+    a.mirror_flip_joints = ("HAA",)  # hip abduction-adduction; HFE and KFE pitch
     a.keep_fixed_joints = (foot_joint,)
     a.penalize_contacts_on = ("SHANK", "THIGH")
     a.terminate_after_contacts_on = ("base",)

@@ -14,6 +14,7 @@ from .registry import register
 
 def cassie_cfg() -> LocomotionCfg:
     cfg = apply_mjcf_robot(LocomotionCfg(name="cassie"), CASSIE)
+    cfg.asset.mirror_flip_joints = ("hip_abduction", "hip_rotation")
     grid = [round(-0.5 + 0.1 * i, 1) for i in range(11)]
     cfg.observations.height_points_x = list(grid)
     cfg.observations.height_points_y = list(grid)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import os
 
 import torch
@@ -124,6 +125,7 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
     _check_amp(train)
     _check_frozen(train)
     _check_graph_update(train)
+    _check_symmetry(train)
     if train.policy.surrogate_half_width <= 0:
         raise ConfigError(f"policy.surrogate_half_width must be > 0, got {train.policy.surrogate_half_width}")
     if train.device == "auto":
@@ -173,6 +175,22 @@ def _check_graph_update(train: TrainCfg) -> None:
                         (train.policy.obs_normalization, "policy.obs_normalization")):
         if clash:
             raise ConfigError(f"ppo.graph_update is single-device PPO; it does not combine with {what}")
+
+
+def _check_symmetry(train: TrainCfg) -> None:
+    """symmetry.* mirrors PPO's minibatches (tasks/symmetry.py): the actor must run on the mirrored observations."""
+    s = train.symmetry
+    if s.mirror_loss_coef < 0 or not math.isfinite(s.mirror_loss_coef):
+        raise ConfigError(f"symmetry.mirror_loss_coef must be finite and >= 0, got {s.mirror_loss_coef}")
+    if not (s.augmentation or s.mirror_loss_coef > 0):
+        return
+    for clash, what in ((train.teacher is not None, "teacher= (distillation)"), (train.rma.phase != "off", "rma"),
+                        (train.kickstart.teacher is not None, "kickstart.teacher="),
+                        (train.stages > 1, "stages > 1"), (train.ppo.graph_update, "ppo.graph_update"),
+                        (readout_cache_applies(train), "policy.readout_cache (the stored output rates are of the "
+                                                       "unmirrored observations: set policy.readout_cache=false)")):
+        if clash:
+            raise ConfigError(f"symmetry mirrors PPO's minibatches; it does not combine with {what}")
 
 
 def _check_kickstart(train: TrainCfg) -> None:

@@ -59,6 +59,9 @@ class AssetCfg:
     self_collisions: bool = False
     armature: float | None = 0.0  # None keeps the robot file's per-joint values (MJCF rotor inertias)
     joint_damping: float | None = 0.0
+    # substrings of the actuated joints whose angle changes sign in the left-right mirror image (roll and yaw
+    # axes: hip abduction, rotation); the rest take their partner's angle as it is (tasks/symmetry.py)
+    mirror_flip_joints: tuple[str, ...] = ()
 
 
 @dataclass

@@ -28,6 +28,7 @@ from .registry import register
 
 def humanoid_cfg() -> LocomotionCfg:
     cfg = apply_mjcf_robot(LocomotionCfg(name="humanoid"), MIT_HUMANOID)
+    cfg.asset.mirror_flip_joints = ("hip_abad",)  # the right hip yaw axis is -z already (the model's mirrored sign)
     cfg.env.episode_length_s = 5.0
     cfg.terrain.mesh_type = "plane"
     cfg.terrain.measure_heights = False

@@ -72,6 +72,14 @@ class DistillCfg:
 
 
 @dataclass
+class SymmetryCfg:
+    """rsl-rl's symmetry extension with the task's left-right mirror (tasks/symmetry.py)."""
+
+    augmentation: bool = False  # every PPO minibatch gains its mirror image
+    mirror_loss_coef: float = 0.0  # > 0: the loss gains coef x |pi(mirror(o)) - mirror(pi(o))|^2
+
+
+@dataclass
 class KickstartCfg:
     """PPO pulled toward a teacher's actions (tasks/kickstart.py): the policy loss gains weight x the mean squared
     difference of the actor's mean and `teacher`'s action on each minibatch, the weight falling linearly from
@@ -202,6 +210,7 @@ class TrainCfg:
     init_std: float | None = None
     distill: DistillCfg = field(default_factory=DistillCfg)
     kickstart: KickstartCfg = field(default_factory=KickstartCfg)
+    symmetry: SymmetryCfg = field(default_factory=SymmetryCfg)
     rma: RMACfg = field(default_factory=RMACfg)
     amp: AMPCfg = field(default_factory=AMPCfg)
     ppo: PPOCfg = field(default_factory=PPOCfg)

@@ -33,6 +33,7 @@ AUX_PPO = "warp_snn.aux_ppo:AuxiliaryPPO"
 # rsl-rl's PPO loop as ours (warp_snn/ppo_loop.py): its steps exactly, with the loss sums kept on the device, the
 # KL penalty and the sync-free and graphed updates as options
 SURROGATE_PPO = "warp_snn.ppo_loop:SurrogatePPO"
+SYMMETRY_FUNC = "tasks.symmetry:augment"
 RMA_ACTORS = {"popsan": "tasks.rma:RMAPopSANActorModel", "mlp": "tasks.rma:RMAMLPActorModel"}
 
 
@@ -68,6 +69,12 @@ def rsl_rl_config(train: TrainCfg) -> dict:
     steps = ppo.pop("num_steps_per_env")
     if train.kickstart.teacher is not None:  # PPO with a teacher's pull (tasks/kickstart.py), any kl_coef
         algorithm = {"class_name": kickstart.ALGORITHM, "kickstart_coef": train.kickstart.coef}
+    sym = train.symmetry
+    if sym.augmentation or sym.mirror_loss_coef > 0:  # rsl-rl's Symmetry with the task's mirror
+        algorithm["symmetry_cfg"] = {"use_data_augmentation": sym.augmentation,
+                                     "use_mirror_loss": sym.mirror_loss_coef > 0,
+                                     "mirror_loss_coeff": sym.mirror_loss_coef,
+                                     "data_augmentation_func": SYMMETRY_FUNC}
     return {
         "num_steps_per_env": steps,
         "save_interval": train.save_interval,
