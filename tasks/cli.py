@@ -186,9 +186,7 @@ def _check_symmetry(train: TrainCfg) -> None:
         return
     for clash, what in ((train.teacher is not None, "teacher= (distillation)"), (train.rma.phase != "off", "rma"),
                         (train.kickstart.teacher is not None, "kickstart.teacher="),
-                        (train.stages > 1, "stages > 1"), (train.ppo.graph_update, "ppo.graph_update"),
-                        (readout_cache_applies(train), "policy.readout_cache (the stored output rates are of the "
-                                                       "unmirrored observations: set policy.readout_cache=false)")):
+                        (train.stages > 1, "stages > 1"), (train.ppo.graph_update, "ppo.graph_update")):
         if clash:
             raise ConfigError(f"symmetry mirrors PPO's minibatches; it does not combine with {what}")
 

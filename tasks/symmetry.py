@@ -17,7 +17,9 @@ entry, plus an offset for the humanoid's contact schedule (`ObservationMirror`):
 - foot contacts (privileged and the humanoid's): the partner foot;
 - gait clock [sin, cos] of the phase: negated (the mirror image is half a period on, the other foot's
   turn), and the humanoid's contact schedule s becomes 1 - s;
-- friction and added base mass: unchanged.
+- friction and added base mass: unchanged;
+- a readout-caching PopSAN's stored output rates: the rates it recorded for the mirror image (the spiking
+  layers are not symmetric, so those are computed, not permuted).
 tests/test_symmetry.py checks the joint part against the robot itself: the mirrored joint configuration puts
 every body where the mirror image of its partner is.
 """
@@ -28,7 +30,11 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
+from warp_snn.rsl_rl_actor import READOUT_RATES, READOUT_RATES_MIRRORED
+
 from . import observations as obs_mod
+
+RATE_SWAP = {READOUT_RATES: READOUT_RATES_MIRRORED, READOUT_RATES_MIRRORED: READOUT_RATES}
 
 SIDES = {"left": "right", "FL": "FR", "RL": "RR", "LF": "RF", "LH": "RH"}
 SIDES.update({v: k for k, v in list(SIDES.items())})
@@ -130,21 +136,37 @@ class ObservationMirror:
         return x.index_select(-1, perm) * sign + offset
 
     def observations(self, obs: TensorDict) -> TensorDict:
-        unknown = [k for k in obs.keys() if k not in self.groups]
-        if unknown:
-            raise ValueError(f"symmetry: no mirror for the observation group {unknown[0]!r}")
-        return TensorDict({k: self.row(k, obs[k]) for k in obs.keys()}, batch_size=obs.batch_size)
+        """The mirror image of every group; a readout-caching PopSAN's stored output rates swap with the rates
+        it recorded for the mirror image (warp_snn.rsl_rl_actor: both are in the rollout's samples)."""
+        out = {}
+        for key in obs.keys():
+            if key in RATE_SWAP:
+                if RATE_SWAP[key] not in obs.keys():
+                    raise ValueError(f"symmetry: the samples hold {key!r} but not {RATE_SWAP[key]!r} (a readout-"
+                                     "caching actor records the mirror image's rates with symmetry on)")
+                out[key] = obs[RATE_SWAP[key]]
+            elif key in self.groups:
+                out[key] = self.row(key, obs[key])
+            else:
+                raise ValueError(f"symmetry: no mirror for the observation group {key!r}")
+        return TensorDict(out, batch_size=obs.batch_size)
 
     def actions(self, actions: torch.Tensor) -> torch.Tensor:
         return actions.index_select(-1, self.action_perm) * self.action_sign
 
 
-def augment(env, obs: TensorDict | None = None, actions: torch.Tensor | None = None):
-    """rsl-rl's `data_augmentation_func`: the samples followed by their mirror images (2 B rows), for
-    observations and actions alike (None stays None)."""
+def observation_mirror(env) -> ObservationMirror:
+    """The env's ObservationMirror, built once."""
     mirror = getattr(env, "_observation_mirror", None)
     if mirror is None:
         mirror = env._observation_mirror = ObservationMirror(env)
+    return mirror
+
+
+def augment(env, obs: TensorDict | None = None, actions: torch.Tensor | None = None):
+    """rsl-rl's `data_augmentation_func`: the samples followed by their mirror images (2 B rows), for
+    observations and actions alike (None stays None)."""
+    mirror = observation_mirror(env)
     out_obs = None if obs is None else torch.cat([obs, mirror.observations(obs)], dim=0)
     out_actions = None if actions is None else torch.cat([actions, mirror.actions(actions)], dim=0)
     return out_obs, out_actions

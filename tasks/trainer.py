@@ -19,10 +19,11 @@ import time
 
 import torch
 from rsl_rl.algorithms import PPO
-from warp_snn.rsl_rl_actor import READOUT_RATES
+from warp_snn.rsl_rl_actor import READOUT_RATES, READOUT_RATES_MIRRORED
 
 from . import amp, checkpoint, distillation, kickstart, param_groups, rma
 from .amp_motion import MotionError, load_motion
+from .symmetry import observation_mirror
 from .cli import ConfigError
 from .policy_shift import rollout_shift
 from .train_cfg import TrainCfg, stage_timesteps
@@ -217,9 +218,12 @@ class Trainer:
         torch.manual_seed(train.seed)
         obs = env.get_observations()
         self.readout_cache = param_groups.readout_cache_applies(train)
+        mirrored = train.symmetry.augmentation or train.symmetry.mirror_loss_coef > 0
         if self.readout_cache:  # the storage, shaped from these observations, then keeps each step's rates
             shape = (env.num_envs, env.num_actions, train.policy.pop_dim)
             obs[READOUT_RATES] = torch.zeros(shape, device=obs.device)
+            if mirrored:  # ... and those of its mirror image (tasks/symmetry.py)
+                obs[READOUT_RATES_MIRRORED] = torch.zeros(shape, device=obs.device)
         self.adapting = train.rma.phase == "adapt"
         self.teacher = None
         if train.teacher is not None:  # distillation: rsl-rl's Distillation instead of PPO (tasks/distillation.py)
@@ -255,7 +259,7 @@ class Trainer:
                 print(f"# policy.frozen={list(train.policy.frozen)}: {frozen} of the actor's {total} parameters "
                       "stay as they are", flush=True)
         if self.readout_cache:
-            self.alg.actor.enable_readout_cache()
+            self.alg.actor.enable_readout_cache(observation_mirror(env) if mirrored else None)
         self.amp = self._build_amp(resume_payload, multi_gpu)
         if multi_gpu is not None:
             self.alg.broadcast_parameters()

@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 import torch
 import warp as wp
-from tool_loader import SMALL_A1_FLAT, cpu_trainer, load_tool
+from tool_loader import SMALL_A1_FLAT, SMALL_POPSAN, cpu_trainer, load_tool
 
 import newton
 import tasks
 from tasks.env import LocomotionEnv
 from tasks.symmetry import ObservationMirror, augment, mirror_name
+from warp_snn.rsl_rl_actor import READOUT_RATES, READOUT_RATES_MIRRORED
 
 REFLECT = np.diag([1.0, -1.0, 1.0])
 # one env each, no noise; Cassie on a plane (its scan then reads 0 everywhere, mirrored or not)
@@ -158,8 +159,28 @@ def test_ppo_trains_on_the_mirrored_minibatches_too(actor, capsys):
     assert losses[0]["symmetry"] > 0  # the mirror loss of a policy not yet symmetric
 
 
+def test_the_readout_cache_serves_the_mirrored_samples_too():
+    """A readout-only PopSAN with symmetry: the rollout records the rates of each step's mirror image too, and
+    two iterations end where the run that re-runs the frozen layers on every (mirrored) minibatch ends."""
+    base = [*SMALL_POPSAN, "policy.frozen=[encoder,synapses]", "symmetry.augmentation=true",
+            "symmetry.mirror_loss_coef=0.5", "max_iterations=2"]
+    runs = []
+    for extra in ([], ["policy.readout_cache=false"]):
+        trainer, _ = cpu_trainer([*base, *extra])
+        trainer.learn()
+        runs.append(trainer)
+    cached, plain = runs
+    assert cached.readout_cache and not plain.readout_cache
+    stored = cached.alg.storage.observations
+    assert not torch.equal(stored[READOUT_RATES], stored[READOUT_RATES_MIRRORED])
+    for module in ("actor", "critic"):
+        for (name, a), (_, b) in zip(getattr(cached.alg, module).named_parameters(),
+                                     getattr(plain.alg, module).named_parameters()):
+            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6, msg=name)
+    assert not torch.equal(cached.alg.actor.popsan.decoder_weight, cpu_trainer(base)[0].alg.actor.popsan.decoder_weight)
+
+
 @pytest.mark.parametrize("extra, message", [
-    (["policy.frozen=[encoder,synapses]"], "does not combine with policy.readout_cache"),
     (["actor=mlp", "symmetry.mirror_loss_coef=-1"], "symmetry.mirror_loss_coef must be finite and >= 0"),
     (["actor=mlp", "ppo.graph_update=true"], "does not combine with ppo.graph_update"),
 ])

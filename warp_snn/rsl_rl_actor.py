@@ -45,6 +45,8 @@ def setup_actor_io(model: MLPModel, obs: TensorDict, obs_groups: dict[str, list[
 # the observation key under which a readout-caching actor leaves each rollout step's output rates for the
 # rollout storage (PopSANActorModel.enable_readout_cache)
 READOUT_RATES = "popsan_output_rates"
+# ... and the rates of each step's mirror image, where symmetry augmentation mirrors the update's minibatches
+READOUT_RATES_MIRRORED = "popsan_output_rates_mirrored"
 
 
 class PopSANActorModel(MLPModel):
@@ -79,13 +81,14 @@ class PopSANActorModel(MLPModel):
                           graph_inference=graph_inference, graph_training=graph_training,
                           backward_tf32=backward_tf32, weight_tf32=weight_tf32, check_inputs=False)
         self.readout_cache = False
+        self.readout_mirror = None
         self._decode_stored = False
 
     @property
     def popsan(self) -> PopSAN:
         return self.mlp
 
-    def enable_readout_cache(self) -> None:
+    def enable_readout_cache(self, mirror=None) -> None:
         """PPO on the readout alone without re-running the frozen spiking layers in its update.
 
         With the encoder and synapses frozen (and a deterministic encoder, no observation normaliser), the
@@ -95,6 +98,9 @@ class PopSANActorModel(MLPModel):
         under READOUT_RATES, which rsl-rl's storage keeps with the sample (its observations must hold that key
         from the start: the storage is shaped from them), and every forward with autograd (the update's)
         decodes the stored rates: the decoder and std train as before, at a linear layer's cost.
+        With `mirror` (tasks.symmetry.ObservationMirror: symmetry augmentation) every rollout forward also runs
+        the spiking layers on the observations' mirror image and leaves those rates under
+        READOUT_RATES_MIRRORED, which the augmentation swaps in for the mirrored samples.
         """
         popsan = self.popsan
         if popsan._spiking_trainable():
@@ -105,6 +111,7 @@ class PopSANActorModel(MLPModel):
         if self.obs_normalization:
             raise ValueError("readout cache: the observation normaliser moves the rates between rollout and update")
         self.readout_cache = True
+        self.readout_mirror = mirror
 
     @contextlib.contextmanager
     def decoding_stored_rates(self):
@@ -128,6 +135,11 @@ class PopSANActorModel(MLPModel):
         else:
             mean = self.mlp(self.get_latent(obs, masks, hidden_state))
             obs[READOUT_RATES] = self.popsan.output_rates()
+            if self.readout_mirror is not None:  # the mirror image's rates, for the update's mirrored samples
+                mirrored = TensorDict({g: self.readout_mirror.row(g, obs[g]) for g in self.obs_groups},
+                                      batch_size=obs.batch_size)
+                self.mlp(self.get_latent(mirrored, masks, hidden_state))
+                obs[READOUT_RATES_MIRRORED] = self.popsan.output_rates()
         if self.distribution is None:
             return mean
         if stochastic_output:
