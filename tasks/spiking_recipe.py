@@ -42,13 +42,19 @@ class Recipe:
     iterations: dict[str, int]
 
 
+# keys of the PPO stages only: distillation has no mirrored minibatches (tasks/symmetry.py)
+PPO_ONLY = ("symmetry.",)
+
+
 def stage_args(recipe: Recipe, recipe_dir: str, stage: str) -> list[str]:
-    """train.py arguments that start `stage` of the recipe in `recipe_dir`."""
+    """train.py arguments that start `stage` of the recipe in `recipe_dir` (the student's without the
+    PPO-only keys: `symmetry.augmentation=true` mirrors the teacher's and the readout's minibatches)."""
+    shared = [a for a in recipe.args if stage != "student" or not a.startswith(PPO_ONLY)]
     own = {"teacher": ["actor=mlp"],
            "student": ["actor=popsan", f"teacher={os.path.join(recipe_dir, 'teacher')}"],
            "readout": ["actor=popsan", f"init={os.path.join(recipe_dir, 'student')}", "init_std=0.6",
                        READOUT_ONLY]}[stage]
-    return [*recipe.args, *own, f"max_iterations={recipe.iterations[stage]}"]
+    return [*shared, *own, f"max_iterations={recipe.iterations[stage]}"]
 
 
 def _iterations(opts: dict, base: dict[str, int]) -> dict[str, int]:
