@@ -26,6 +26,8 @@ every body where the mirror image of its partner is.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import torch
 from tensordict import TensorDict
@@ -155,12 +157,14 @@ class ObservationMirror:
         return actions.index_select(-1, self.action_perm) * self.action_sign
 
 
+_MIRRORS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def observation_mirror(env) -> ObservationMirror:
-    """The env's ObservationMirror, built once."""
-    mirror = getattr(env, "_observation_mirror", None)
-    if mirror is None:
-        mirror = env._observation_mirror = ObservationMirror(env)
-    return mirror
+    """The env's ObservationMirror, built once per env."""
+    if env not in _MIRRORS:
+        _MIRRORS[env] = ObservationMirror(env)
+    return _MIRRORS[env]
 
 
 def augment(env, obs: TensorDict | None = None, actions: torch.Tensor | None = None):

@@ -34,7 +34,7 @@ def _copy_batch(dst, src) -> None:
 
 def _clone_batch(batch):
     """A minibatch whose tensors are the captured step's inputs, first holding `batch`'s values."""
-    static = type(batch)(
+    return type(batch)(
         observations=batch.observations.clone(),
         actions=batch.actions.clone(),
         values=batch.values.clone(),
@@ -43,7 +43,6 @@ def _clone_batch(batch):
         old_actions_log_prob=batch.old_actions_log_prob.clone(),
         old_distribution_params=tuple(p.clone() for p in batch.old_distribution_params),
     )
-    return static
 
 
 class GraphedMinibatchStep:
