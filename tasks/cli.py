@@ -160,6 +160,13 @@ def parse_train_args(argv: list[str]) -> tuple[TrainCfg, LocomotionCfg]:
 RMA_ADOPTED = ("task", "actor", "timesteps", "stages", "final_timesteps", "policy")
 
 
+def _refuse_combinations(message: str, clashes) -> None:
+    """ConfigError(message + what) for the first (clash, what) of `clashes` that holds."""
+    for clash, what in clashes:
+        if clash:
+            raise ConfigError(f"{message}{what}")
+
+
 def _check_graph_update(train: TrainCfg) -> None:
     """ppo.graph_update captures the whole minibatch step: its actor's update forward must be PyTorch alone
     (warp_snn.ppo_graph), and it is PPO's plain loop on one device."""
@@ -169,12 +176,11 @@ def _check_graph_update(train: TrainCfg) -> None:
         raise ConfigError("ppo.graph_update needs an actor whose update is PyTorch alone: actor=mlp, or a PopSAN "
                           "with policy.frozen=[encoder,synapses] and policy.readout_cache=true (its update "
                           "decodes stored rates)")
-    for clash, what in ((train.teacher is not None, "teacher= (distillation)"), (train.rma.phase != "off", "rma"),
-                        (train.kickstart.teacher is not None, "kickstart.teacher="), (train.multi_gpu, "multi_gpu"),
-                        # rsl-rl's normaliser rebinds its std tensor at each update: a graph would keep the old one
-                        (train.policy.obs_normalization, "policy.obs_normalization")):
-        if clash:
-            raise ConfigError(f"ppo.graph_update is single-device PPO; it does not combine with {what}")
+    _refuse_combinations("ppo.graph_update is single-device PPO; it does not combine with ", (
+        (train.teacher is not None, "teacher= (distillation)"), (train.rma.phase != "off", "rma"),
+        (train.kickstart.teacher is not None, "kickstart.teacher="), (train.multi_gpu, "multi_gpu"),
+        # rsl-rl's normaliser rebinds its std tensor at each update: a graph would keep the old one
+        (train.policy.obs_normalization, "policy.obs_normalization")))
 
 
 def _check_symmetry(train: TrainCfg) -> None:
@@ -182,13 +188,12 @@ def _check_symmetry(train: TrainCfg) -> None:
     s = train.symmetry
     if s.mirror_loss_coef < 0 or not math.isfinite(s.mirror_loss_coef):
         raise ConfigError(f"symmetry.mirror_loss_coef must be finite and >= 0, got {s.mirror_loss_coef}")
-    if not (s.augmentation or s.mirror_loss_coef > 0):
+    if not s.enabled:
         return
-    for clash, what in ((train.teacher is not None, "teacher= (distillation)"), (train.rma.phase != "off", "rma"),
-                        (train.kickstart.teacher is not None, "kickstart.teacher="),
-                        (train.stages > 1, "stages > 1"), (train.ppo.graph_update, "ppo.graph_update")):
-        if clash:
-            raise ConfigError(f"symmetry mirrors PPO's minibatches; it does not combine with {what}")
+    _refuse_combinations("symmetry mirrors PPO's minibatches; it does not combine with ", (
+        (train.teacher is not None, "teacher= (distillation)"), (train.rma.phase != "off", "rma"),
+        (train.kickstart.teacher is not None, "kickstart.teacher="),
+        (train.stages > 1, "stages > 1"), (train.ppo.graph_update, "ppo.graph_update")))
 
 
 def _check_kickstart(train: TrainCfg) -> None:
@@ -198,10 +203,9 @@ def _check_kickstart(train: TrainCfg) -> None:
     if k.coef < 0 or k.decay_iterations < 1:
         raise ConfigError(f"kickstart.coef must be >= 0 and kickstart.decay_iterations >= 1, got {k.coef}, "
                           f"{k.decay_iterations}")
-    for clash, what in ((train.teacher is not None, "teacher= (distillation)"), (train.rma.phase != "off", "rma"),
-                        (train.stages > 1 and train.aux_heads, "auxiliary heads (stages > 1)")):
-        if clash:
-            raise ConfigError(f"kickstart.teacher= is PPO with a teacher's pull; it does not combine with {what}")
+    _refuse_combinations("kickstart.teacher= is PPO with a teacher's pull; it does not combine with ", (
+        (train.teacher is not None, "teacher= (distillation)"), (train.rma.phase != "off", "rma"),
+        (train.stages > 1 and train.aux_heads, "auxiliary heads (stages > 1)")))
 
 
 def _check_amp(train: TrainCfg) -> None:
@@ -210,10 +214,9 @@ def _check_amp(train: TrainCfg) -> None:
         return
     if not os.path.isfile(a.motion):
         raise ConfigError(f"amp.motion: {a.motion!r} does not exist (a motion file from tools/record_motion.py)")
-    for clash, what in ((train.teacher is not None, "teacher= (distillation has no reward)"),
-                        (train.rma.phase == "adapt", "rma.phase=adapt (a regression, no reward)")):
-        if clash:
-            raise ConfigError(f"amp.motion= shapes PPO's reward; it does not combine with {what}")
+    _refuse_combinations("amp.motion= shapes PPO's reward; it does not combine with ", (
+        (train.teacher is not None, "teacher= (distillation has no reward)"),
+        (train.rma.phase == "adapt", "rma.phase=adapt (a regression, no reward)")))
     if not 0.0 <= a.task_reward_lerp <= 1.0:
         raise ConfigError(f"amp.task_reward_lerp must lie in [0, 1], got {a.task_reward_lerp}")
     if a.reward_coef < 0 or a.grad_penalty < 0 or a.learning_rate <= 0 or a.replay_buffer_size < 1:

@@ -20,8 +20,8 @@ entry, plus an offset for the humanoid's contact schedule (`ObservationMirror`):
 - friction and added base mass: unchanged;
 - a readout-caching PopSAN's stored output rates: the rates it recorded for the mirror image (the spiking
   layers are not symmetric, so those are computed, not permuted).
-tests/test_symmetry.py checks the joint part against the robot itself: the mirrored joint configuration puts
-every body where the mirror image of its partner is.
+tests/test_symmetry.py checks it against the robots themselves: the mirrored joint configuration puts every
+body where the mirror image of its partner is, and the mirrored state gives the mirrored observation rows.
 """
 
 from __future__ import annotations

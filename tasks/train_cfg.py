@@ -78,6 +78,10 @@ class SymmetryCfg:
     augmentation: bool = False  # every PPO minibatch gains its mirror image
     mirror_loss_coef: float = 0.0  # > 0: the loss gains coef x |pi(mirror(o)) - mirror(pi(o))|^2
 
+    @property
+    def enabled(self) -> bool:
+        return self.augmentation or self.mirror_loss_coef > 0
+
 
 @dataclass
 class KickstartCfg:

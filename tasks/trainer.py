@@ -71,7 +71,7 @@ def rsl_rl_config(train: TrainCfg) -> dict:
     if train.kickstart.teacher is not None:  # PPO with a teacher's pull (tasks/kickstart.py), any kl_coef
         algorithm = {"class_name": kickstart.ALGORITHM, "kickstart_coef": train.kickstart.coef}
     sym = train.symmetry
-    if sym.augmentation or sym.mirror_loss_coef > 0:  # rsl-rl's Symmetry with the task's mirror
+    if sym.enabled:  # rsl-rl's Symmetry with the task's mirror
         algorithm["symmetry_cfg"] = {"use_data_augmentation": sym.augmentation,
                                      "use_mirror_loss": sym.mirror_loss_coef > 0,
                                      "mirror_loss_coeff": sym.mirror_loss_coef,
@@ -218,7 +218,7 @@ class Trainer:
         torch.manual_seed(train.seed)
         obs = env.get_observations()
         self.readout_cache = param_groups.readout_cache_applies(train)
-        mirrored = train.symmetry.augmentation or train.symmetry.mirror_loss_coef > 0
+        mirrored = train.symmetry.enabled
         if self.readout_cache:  # the storage, shaped from these observations, then keeps each step's rates
             shape = (env.num_envs, env.num_actions, train.policy.pop_dim)
             obs[READOUT_RATES] = torch.zeros(shape, device=obs.device)

@@ -14,8 +14,9 @@ the same path through the copied tensors eagerly: the steps are then those of th
 tests check it), which is what the captured graph replays on CUDA.
 
 What a captured step cannot hold is refused when the algorithm is built: RND, symmetry augmentation,
-per-minibatch advantage normalisation and multi-GPU all-reduces. The actor's update forward must be PyTorch alone (an MLP, or a PopSAN decoding its
-stored rates, `policy.readout_cache`): the trainer checks that (tasks/trainer.py).
+per-minibatch advantage normalisation and multi-GPU all-reduces. The actor's update forward must be
+PyTorch alone (an MLP, or a PopSAN decoding its stored rates, `policy.readout_cache`): the command line's
+check refuses the rest (tasks/cli.py).
 """
 
 from __future__ import annotations
@@ -66,27 +67,27 @@ class GraphedMinibatchStep:
     def run(self, batch, tally, adaptive: bool) -> None:
         alg = self.alg
         if self.updates_done == 0:  # warm-up: eager, on a side stream on CUDA
-            if self.cuda:
-                self.side_stream.wait_stream(torch.cuda.current_stream(alg.device))
-                with torch.cuda.stream(self.side_stream):
-                    alg.optimizer.zero_grad()
-                    alg.minibatch_step(batch, tally, adaptive)
-                torch.cuda.current_stream(alg.device).wait_stream(self.side_stream)
-            else:
-                alg.optimizer.zero_grad()
-                alg.minibatch_step(batch, tally, adaptive)
-            return
+            if not self.cuda:
+                return self._eager(batch, tally, adaptive)
+            self.side_stream.wait_stream(torch.cuda.current_stream(alg.device))
+            with torch.cuda.stream(self.side_stream):
+                self._eager(batch, tally, adaptive)
+            torch.cuda.current_stream(alg.device).wait_stream(self.side_stream)
+            return None
         if self.static is None:
             self.static = _clone_batch(batch)
         else:
             _copy_batch(self.static, batch)
         if not self.cuda:
-            alg.optimizer.zero_grad()
-            alg.minibatch_step(self.static, tally, adaptive)
-            return
+            return self._eager(self.static, tally, adaptive)
         if self.graph is None or self.captured_adaptive != adaptive:
             self._capture(tally, adaptive)
         self.graph.replay()
+        return None
+
+    def _eager(self, batch, tally, adaptive: bool) -> None:
+        self.alg.optimizer.zero_grad()
+        self.alg.minibatch_step(batch, tally, adaptive)
 
     def _capture(self, tally, adaptive: bool) -> None:
         """Capture one step on the static minibatch. Gradients are set to None first, so the captured
