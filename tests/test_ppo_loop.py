@@ -13,7 +13,7 @@ from tensordict import TensorDict
 from tasks.train_cfg import TrainCfg
 from tasks.trainer import SURROGATE_PPO, rsl_rl_config
 from tasks.policy_shift import policy_shift
-from warp_snn.ppo_loop import DeviceRate, fused_adam_twin
+from warp_snn.ppo_loop import DeviceRate, capturable_sampling, fused_adam_twin
 
 NUM_ENVS, STEPS, OBS_DIM, ACT_DIM = 8, 6, 5, 3
 GAUSSIAN = {"class_name": "GaussianDistribution", "init_std": 0.5}
@@ -175,6 +175,32 @@ def test_on_cuda_the_sync_free_and_graphed_updates_step_as_rsl_rls(graph_update)
         assert ours.graph_step.graph is not None  # captured, and replayed for the last two updates
     else:
         assert ours.graph_step is None
+
+
+def test_capturable_sampling_draws_the_same_actions_without_torch_normal(monkeypatch):
+    """The update forward's discarded sample: `torch.normal(mean, std)` reads `std.min()` back to the host,
+    which a CUDA graph capture refuses (H100, 2026-12-22); inside the context the same numbers come from
+    `rsample`, and the distribution's own `sample` is back afterwards."""
+    alg = _build(SURROGATE_PPO, device="cpu")
+    distribution = alg.actor.distribution
+    mean = torch.randn(64, 3)  # the tiny actor acts in 3 dimensions
+    distribution.update(mean)
+    torch.manual_seed(5)
+    expected = distribution.sample()
+    real_normal = torch.normal
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("torch.normal called")
+
+    monkeypatch.setattr(torch, "normal", refuse)
+    with capturable_sampling(distribution):
+        torch.manual_seed(5)
+        drawn = distribution.sample()
+    assert torch.equal(drawn, expected) and not drawn.requires_grad
+    monkeypatch.setattr(torch, "normal", real_normal)
+    assert "sample" not in vars(distribution)
+    torch.manual_seed(5)
+    assert torch.equal(distribution.sample(), expected)
 
 
 def test_the_device_rate_follows_rsl_rls_rule_at_its_bounds():

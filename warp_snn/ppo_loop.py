@@ -21,6 +21,7 @@ them back toward the rollout's policy, while the surrogate's pushes along the ad
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 
@@ -117,6 +118,21 @@ def _stay_fused(optimizer: torch.optim.Optimizer, capturable: bool) -> None:
             state = optimizer.state.get(param)
             if state and "step" in state:
                 state["step"] = torch.as_tensor(state["step"], dtype=torch.float32).to(param.device)
+
+
+@contextlib.contextmanager
+def capturable_sampling(distribution):
+    """Inside, `distribution.sample()` draws through the torch distribution's `rsample`: the same numbers from
+    the same generator state, without `torch.normal(mean, std)`'s host-side check that every std is >= 0 (an
+    `.item()`, which a CUDA graph capture refuses). rsl-rl's update forward samples an action it discards."""
+    if distribution is None or not hasattr(distribution, "_distribution"):
+        yield
+        return
+    distribution.sample = lambda: distribution._distribution.rsample().detach()
+    try:
+        yield
+    finally:
+        del distribution.sample
 
 
 class LossTally:
@@ -216,8 +232,9 @@ class SurrogatePPO(PPO):
 
         with torch.amp.autocast(device_type=torch.device(self.device).type, enabled=self.use_mixed_precision,
                                 dtype=torch.bfloat16):
-            self.actor(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[0],
-                       stochastic_output=True)
+            with capturable_sampling(self.actor.distribution):
+                self.actor(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[0],
+                           stochastic_output=True)
             actions_log_prob = self.actor.get_output_log_prob(batch.actions)
             values = self.critic(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[1])
             distribution_params = tuple(p[:original_batch_size] for p in self.actor.output_distribution_params)
