@@ -1,6 +1,7 @@
 """`python tools/profile.py train task=a1 num_envs=4096 [iterations=5 actors=popsan,mlp key=value ...]`.
 
-Times PPO iterations of each actor on the same task and card, one after the other (`actors=` also takes
+Times PPO iterations of each actor on the same task and card, one after the other, each from the same reset
+env (`actors=` also takes
 `popsan_readout`, the PopSAN with `policy.frozen=[encoder,synapses]`: PPO on its readout alone, decoding the
 rates the rollout recorded; `popsan_readout_recompute`, the same re-running the frozen layers;
 `mlp_sync_free` and `popsan_readout_sync_free`, with `ppo.sync_free_update=true`; `mlp_graph` and
@@ -151,6 +152,11 @@ def main(argv: list[str]) -> int:
             raise SystemExit(f"profile train: {exc}") from None
         if env is None:
             env = LocomotionEnv(task, device=train.device)
+            start = env.state_dict()
+        # every variant from the same start (robot states, random streams, curriculum levels): on an H100
+        # (2026-12-22) the env stepping of one command's variants rose from 272 to 364 ms per iteration in
+        # turn, each going on from the robots its predecessors had left, which biased their ratios
+        env.load_state_dict(start)
         name = torch.cuda.get_device_name(train.device) if train.device.startswith("cuda") else "CPU"
         trainer = Trainer(train, task, env, log_dir=None)
         trainer.learn(2 if train.ppo.graph_update else 1)  # warm-up: compiles, allocator, graphs

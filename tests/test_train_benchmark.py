@@ -38,3 +38,23 @@ def test_the_train_benchmark_ends_with_every_actors_summary(capsys):
         assert abs(ratio - per_it[actor] / per_it["mlp"]) < 0.02 * ratio + 0.01
     for m in matches:  # 8 envs x 4 steps per iteration
         assert abs(8 * 4 / (float(m.group(2)) / 1e3) / 1e3 - float(m.group(3))) < 0.02 * float(m.group(3)) + 0.05
+
+
+def test_every_variant_starts_from_the_same_reset_env(monkeypatch):
+    """Each actor's timing starts from a freshly reset env (the same robot states and random streams), not from
+    the robots the previous variant left: on an H100 that order had slowed each later variant's env stepping."""
+    from tasks import train_benchmark
+
+    starts = []
+
+    class RecordingTrainer(train_benchmark.Trainer):
+        def __init__(self, train, task, env, log_dir=None):
+            starts.append((env.episode_length_buf.clone(), env.joint_q.clone()))
+            super().__init__(train, task, env, log_dir=log_dir)
+
+    monkeypatch.setattr(train_benchmark, "Trainer", RecordingTrainer)
+    argv = [*SMALL_A1_FLAT, "iterations=1", "actors=mlp,mlp"]
+    assert train_benchmark.main(argv) == 0
+    (lengths_a, q_a), (lengths_b, q_b) = starts
+    assert not lengths_a.any() and not lengths_b.any()
+    assert q_a.equal(q_b)
