@@ -131,6 +131,41 @@ def test_the_mirrored_state_gives_the_mirrored_observations(env):
     assert not torch.allclose(rows[1]["policy"], rows[0]["policy"])
 
 
+def test_the_mirrored_motion_is_the_motion_mirrored(env):
+    """Dynamics, not only kinematics: from a state in the air (no contacts) and its mirror image, five env steps
+    of random actions and of the same actions mirrored give mirrored joint trajectories. Catches a one-sided
+    model (a mass, inertia, joint axis, limit, armature or gain that differs between the sides), which would
+    make its policies turn one way more easily than the other. Our MJCF models (Cassie, the humanoid) mirror
+    exactly; the published URDFs' bases do not quite (A1's trunk centre of mass sits 4.1 mm left of its middle,
+    ANYmal-C's 2 mm right, with products of inertia to match), which moves their joints by < 1e-3 rad in these
+    five steps, where a wrong flip moves them by ~0.6 rad."""
+    tolerance = {"cassie": 1e-6, "humanoid": 1e-6}.get(env.cfg.name, 3e-3)
+    rng = np.random.default_rng(3)
+    info, mirror = env.robot, ObservationMirror(env)
+    perm, sign = mirror.action_perm.numpy(), mirror.action_sign.numpy()
+    quat = np.array([0.05, -0.08, 0.3, 1.0])
+    quat /= np.linalg.norm(quat)
+    state = (np.array([0.3, 0.4, 2.0]), quat, rng.normal(size=6) * 0.2,
+             info.default_dof_pos + rng.uniform(-0.3, 0.3, info.num_actions), rng.normal(size=info.num_actions) * 0.5)
+    actions = [torch.randn(1, env.num_actions, generator=torch.Generator().manual_seed(k)) * 0.5 for k in range(5)]
+    runs = []
+    for s, acts in ((state, actions), (_mirror_state(env, state), [mirror.actions(a) for a in actions])):
+        env.reset()
+        _set_state(env, *s)
+        env.refresh()
+        angles, rates = [], []
+        for a in acts:
+            _, _, dones, _ = env.step(a)
+            assert not dones.any()  # a reset would end the trajectory
+            angles.append(env.state.joint_q.numpy()[info.q_index].copy())
+            rates.append(env.state.joint_qd.numpy()[info.qd_index].copy())
+        runs.append((np.array(angles), np.array(rates)))
+    (angles, rates), (angles_m, rates_m) = runs
+    assert np.abs(angles - angles[:1]).max() > 0.01  # it moved
+    np.testing.assert_allclose(angles_m, sign * angles[:, perm], atol=tolerance)
+    np.testing.assert_allclose(rates_m, sign * rates[:, perm], atol=tolerance / env.dt)
+
+
 def test_augment_appends_the_mirror_images(env):
     obs = env.get_observations()
     doubled, actions = augment(env, obs=obs.clone(), actions=None)
