@@ -1,13 +1,12 @@
 """`python tools/profile.py train task=a1 num_envs=4096 [iterations=5 actors=popsan,mlp key=value ...]`.
 
 Times PPO iterations of each actor on the same task and card, one after the other, each from the same reset
-env (`actors=` also takes
-`popsan_readout`, the PopSAN with `policy.frozen=[encoder,synapses]`: PPO on its readout alone, decoding the
-rates the rollout recorded; `popsan_readout_recompute`, the same re-running the frozen layers;
-`mlp_sync_free` and `popsan_readout_sync_free`, with `ppo.sync_free_update=true`; `mlp_graph` and
-`popsan_readout_graph`, with `ppo.graph_update=true`, warmed up one iteration more, as its capture takes
-the second update): collection
-(env stepping + actor inference + PPO's per-step bookkeeping), learning (PPO update), end-to-end env-steps/s,
+env (`actors=` also takes `popsan_readout`, the PopSAN with `policy.frozen=[encoder,synapses]`: PPO on its
+readout alone, decoding the rates the rollout recorded; `popsan_readout_recompute`, the same re-running the
+frozen layers; `mlp_sync_free` and `popsan_readout_sync_free`, with `ppo.sync_free_update=true`; `mlp_graph`
+and `popsan_readout_graph`, with `ppo.graph_update=true`, warmed up one iteration more, as its capture takes
+the second update): collection (env stepping + actor inference + PPO's per-step bookkeeping), learning (PPO
+update), end-to-end env-steps/s,
 and a per-kernel table (launches, total and mean time) of one iteration from Warp's timing API (CUDA only).
 The actor inference share is measured by timing the actor alone on the rollout's observations, the env
 stepping by replaying the last rollout's actions; the rest of the collection is rsl-rl's per-step
