@@ -184,14 +184,19 @@ def _check_graph_update(train: TrainCfg) -> None:
 
 
 def _check_symmetry(train: TrainCfg) -> None:
-    """symmetry.* mirrors PPO's minibatches (tasks/symmetry.py): the actor must run on the mirrored observations."""
+    """symmetry.* mirrors PPO's minibatches, and with augmentation a distillation's batches (tasks/symmetry.py):
+    the actor must run on the mirrored observations."""
     s = train.symmetry
     if s.mirror_loss_coef < 0 or not math.isfinite(s.mirror_loss_coef):
         raise ConfigError(f"symmetry.mirror_loss_coef must be finite and >= 0, got {s.mirror_loss_coef}")
     if not s.enabled:
         return
-    _refuse_combinations("symmetry mirrors PPO's minibatches; it does not combine with ", (
-        (train.teacher is not None, "teacher= (distillation)"), (train.rma.phase != "off", "rma"),
+    if train.teacher is not None and s.mirror_loss_coef > 0:
+        raise ConfigError("symmetry.mirror_loss_coef is PPO's; a distillation (teacher=) takes "
+                          "symmetry.augmentation=true, which labels the mirrored states with the teacher's "
+                          "mirrored actions")
+    _refuse_combinations("symmetry mirrors PPO's and distillation's minibatches; it does not combine with ", (
+        (train.rma.phase != "off", "rma"),
         (train.kickstart.teacher is not None, "kickstart.teacher="),
         (train.stages > 1, "stages > 1"), (train.ppo.graph_update, "ppo.graph_update")))
 

@@ -10,16 +10,22 @@ A distillation checkpoint is an ordinary training checkpoint: `actor_state_dict`
 `critic_state_dict` the teacher's critic (so `init=` can fine-tune the student with PPO), beside rsl-rl's own
 `student_state_dict` / `teacher_state_dict` and the teacher's configs, so `resume=`, play.py, energy.py and
 the exports work without the teacher's file.
+
+With `symmetry.augmentation=true` every stored batch is followed by its left-right mirror image, labelled with
+the teacher's actions mirrored (`mirror_batches`): the student learns the teacher's behaviour and its mirror
+image, so it comes out symmetric even where the teacher is not quite (rsl-rl's Distillation has no symmetry).
 """
 
 from __future__ import annotations
 
 import dataclasses
 
+import torch
 from rsl_rl.algorithms import Distillation
 
 from . import checkpoint
 from .cli import ConfigError, resume_configs
+from .symmetry import ObservationMirror, observation_mirror
 
 
 # what must be the same for the teacher's actions to be right labels for the student: the robot, what the actor
@@ -82,11 +88,31 @@ def distillation_config(student_cfg: dict, teacher: dict, train) -> dict:
 
 
 def build(obs, env, student_cfg: dict, teacher: dict, train, device) -> Distillation:
-    """The Distillation algorithm with the teacher's weights loaded."""
+    """The Distillation algorithm with the teacher's weights loaded (and its batches mirrored too with
+    `symmetry.augmentation`)."""
     cfg = distillation_config(student_cfg, teacher, train)
     alg: Distillation = Distillation.construct_algorithm(obs, env, cfg, device)
     alg.load({"teacher_state_dict": teacher["actor_state_dict"]}, {"teacher": True}, strict=True)
+    if train.symmetry.augmentation:
+        mirror_batches(alg, observation_mirror(env))
     return alg
+
+
+def mirror_batches(alg: Distillation, mirror: ObservationMirror) -> None:
+    """Every batch the update reads from `alg`'s storage (one rollout step of every env) followed by its mirror
+    image: observations mirrored, the teacher's actions mirrored as their labels. A feedforward student's
+    reset ignores the doubled done flags."""
+    per_step = alg.storage.generator
+
+    def with_mirror_images():
+        for batch in per_step():
+            batch.observations = torch.cat([batch.observations, mirror.observations(batch.observations)], dim=0)
+            labels = batch.privileged_actions
+            batch.privileged_actions = torch.cat([labels, mirror.actions(labels)], dim=0)
+            batch.dones = torch.cat([batch.dones, batch.dones], dim=0)
+            yield batch
+
+    alg.storage.generator = with_mirror_images
 
 
 def save_payload(alg: Distillation, teacher: dict) -> dict:

@@ -42,13 +42,13 @@ class Recipe:
     iterations: dict[str, int]
 
 
-# keys of the PPO stages only: distillation has no mirrored minibatches (tasks/symmetry.py)
-PPO_ONLY = ("symmetry.",)
+# keys of the PPO stages only: distillation mirrors its batches with symmetry.augmentation but has no mirror loss
+PPO_ONLY = ("symmetry.mirror_loss_coef",)
 
 
 def stage_args(recipe: Recipe, recipe_dir: str, stage: str) -> list[str]:
     """train.py arguments that start `stage` of the recipe in `recipe_dir` (the student's without the
-    PPO-only keys: `symmetry.augmentation=true` mirrors the teacher's and the readout's minibatches)."""
+    PPO-only keys: `symmetry.augmentation=true` mirrors every stage's minibatches, the mirror loss is PPO's)."""
     shared = [a for a in recipe.args if stage != "student" or not a.startswith(PPO_ONLY)]
     own = {"teacher": ["actor=mlp"],
            "student": ["actor=popsan", f"teacher={os.path.join(recipe_dir, 'teacher')}"],

@@ -4,7 +4,9 @@
 `Symmetry`): the policy and value losses see each sample and its reflection, so the policy learns to turn and
 step right as it does left. A policy trained without it can drift to one side (docs/benchmarks.md,
 2026-12-22: Cassie's spiking student turned right at half its left rate). `symmetry.mirror_loss_coef=c` adds
-c times the squared gap between the actions on mirrored observations and the mirrored actions.
+c times the squared gap between the actions on mirrored observations and the mirrored actions. In a
+distillation (`teacher=`) augmentation labels each batch's mirror image with the teacher's mirrored actions
+(tasks/distillation.py).
 
 The mirror is the reflection y -> -y of the base frame. Every observation entry maps to a sign times one
 entry, plus an offset for the humanoid's contact schedule (`ObservationMirror`):

@@ -75,7 +75,7 @@ class DistillCfg:
 class SymmetryCfg:
     """rsl-rl's symmetry extension with the task's left-right mirror (tasks/symmetry.py)."""
 
-    augmentation: bool = False  # every PPO minibatch gains its mirror image
+    augmentation: bool = False  # every PPO minibatch (or distillation batch) gains its mirror image
     mirror_loss_coef: float = 0.0  # > 0: the loss gains coef x |pi(mirror(o)) - mirror(pi(o))|^2
 
     @property

@@ -54,6 +54,38 @@ def test_distillation_brings_the_students_actions_to_the_teachers(teacher_dir, t
     assert gap() < 0.3 * before
 
 
+def test_symmetric_distillation_labels_each_mirror_image_with_the_teachers_mirrored_actions(teacher_dir):
+    """symmetry.augmentation=true with teacher=: every batch the update reads is a rollout step followed by its
+    mirror image, labelled with the teacher's actions mirrored, and the student trains on both halves."""
+    from tasks.symmetry import observation_mirror
+
+    trainer, env = cpu_trainer([*SMALL, "actor=mlp", "policy.actor_hidden_dims=[64,32]", f"teacher={teacher_dir}",
+                                "symmetry.augmentation=true", "max_iterations=1"])
+    alg, mirror, n = trainer.alg, observation_mirror(env), env.num_envs
+    batches, sizes = [], []
+    update, student_forward = alg.update, alg.student.forward
+
+    def recording_update():
+        batches.extend((b.observations.clone(), b.privileged_actions.clone()) for b in alg.storage.generator())
+        return update()
+
+    def counted(obs, *args, **kwargs):
+        sizes.append(obs.batch_size[0])
+        return student_forward(obs, *args, **kwargs)
+
+    alg.update, alg.student.forward = recording_update, counted
+    trainer.learn()
+    assert len(batches) == trainer.rsl_cfg["num_steps_per_env"]
+    for obs, labels in batches:
+        assert obs.batch_size[0] == labels.shape[0] == 2 * n
+        for group in ("policy", "critic"):
+            torch.testing.assert_close(obs[group][n:], mirror.observations(obs[:n])[group])
+        torch.testing.assert_close(labels[n:], mirror.actions(labels[:n]))
+        with torch.no_grad():  # the first half's labels are the teacher's own actions
+            torch.testing.assert_close(labels[:n], alg.teacher(obs[:n]), rtol=1e-5, atol=1e-5)
+    assert 2 * n in sizes  # the update's student forwards ran on both halves
+
+
 def test_a_distillation_resumes_without_the_teachers_file(teacher_dir, student_dir, tmp_path):
     copy = resume_without_teacher(student_dir, teacher_dir, tmp_path, 3)
     before, after = _load(os.path.join(copy, "model_2.pt")), _load(os.path.join(copy, "model_3.pt"))

@@ -50,12 +50,15 @@ def test_the_three_stages_run_wired_to_each_other(recipe):
     assert not torch.equal(after["mlp.decoder_weight"], before["mlp.decoder_weight"])
 
 
-def test_symmetry_goes_to_the_ppo_stages_only(tmp_path):
+def test_symmetry_augments_every_stage_and_its_mirror_loss_goes_to_the_ppo_stages_only(tmp_path):
     from tasks.spiking_recipe import Recipe, stage_args
 
-    recipe = Recipe([*SMALL, "symmetry.augmentation=true"], dict.fromkeys(("teacher", "student", "readout"), 1))
-    for stage, mirrored in (("teacher", True), ("student", False), ("readout", True)):
-        assert ("symmetry.augmentation=true" in stage_args(recipe, str(tmp_path), stage)) == mirrored, stage
+    recipe = Recipe([*SMALL, "symmetry.augmentation=true", "symmetry.mirror_loss_coef=0.5"],
+                    dict.fromkeys(("teacher", "student", "readout"), 1))
+    for stage, ppo in (("teacher", True), ("student", False), ("readout", True)):
+        args = stage_args(recipe, str(tmp_path), stage)
+        assert "symmetry.augmentation=true" in args, stage
+        assert ("symmetry.mirror_loss_coef=0.5" in args) == ppo, stage
 
 
 def test_resume_skips_finished_stages_and_continues_the_unfinished_one(recipe, tmp_path, capsys):

@@ -218,6 +218,8 @@ def test_the_readout_cache_serves_the_mirrored_samples_too():
 @pytest.mark.parametrize("extra, message", [
     (["actor=mlp", "symmetry.mirror_loss_coef=-1"], "symmetry.mirror_loss_coef must be finite and >= 0"),
     (["actor=mlp", "ppo.graph_update=true"], "does not combine with ppo.graph_update"),
+    (["actor=popsan", "teacher=checkpoints/a1_flat_popsan_cpu_kickstart_150.pt", "symmetry.mirror_loss_coef=0.5"],
+     "symmetry.mirror_loss_coef is PPO's; a distillation (teacher=) takes symmetry.augmentation=true"),
 ])
 def test_symmetry_refuses_what_it_cannot_mirror(extra, message, capsys):
     argv = [*SMALL_A1_FLAT, "symmetry.augmentation=true", *extra, "max_iterations=1", "log_root=/tmp/never_written"]
