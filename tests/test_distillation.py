@@ -131,6 +131,17 @@ def test_init_with_a_teacher_goes_on_distilling_the_given_student(teacher_dir, s
     assert any(not torch.equal(before[k], after[k]) for k in before if k != "distribution.std_param")
 
 
+def test_a_teacher_saved_before_the_mirror_existed_still_teaches(teacher_dir, tmp_path):
+    """Checkpoints from before `asset.mirror_flip_joints` load it as its empty default (A1's shipped MLP was
+    refused as "another set-up" on 2026-12-22): the mirror describes the robot, it does not change the labels."""
+    payload = _load(os.path.join(teacher_dir, "model_1.pt"))
+    del payload["config"]["task"]["asset"]["mirror_flip_joints"]
+    old = tmp_path / "old_teacher.pt"
+    torch.save(payload, old)
+    trainer, _ = cpu_trainer([*STUDENT, f"teacher={old}", "max_iterations=1"])
+    assert trainer.teacher is not None
+
+
 @pytest.mark.parametrize("extra, message", [
     (["init_std=0.5"], "init_std=0.5 needs init="),
     (["teacher=/nonexistent/run"], "teacher: '/nonexistent/run' does not exist"),
