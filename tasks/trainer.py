@@ -313,7 +313,9 @@ class Trainer:
     def _init_weights(self, source: str) -> None:
         """The actor's and critic's weights (with their normalisers and std) from a checkpoint, or with teacher=
         the student's (the checkpoint's actor; the critic stays the teacher's); the optimizer, the iteration and
-        the curriculum start afresh; `init_std` replaces the std the actor acts with."""
+        the curriculum start afresh; `init_std` replaces the std the actor acts with. A student acts with the
+        distillation's own std (`policy.init_noise_std`, 0.2 by default), not the checkpoint's: distillation
+        trains only the mean, so that std is its DAgger noise (a readout-PPO student carried 0.2-0.87)."""
         try:
             path, payload = checkpoint.load_resume(source)
             actor = self._trained_actor
@@ -328,6 +330,8 @@ class Trainer:
                               "pass the actor and policy.* settings it was trained with") from None
         if self.train.init_std is not None:
             set_action_std(actor, self.train.init_std)
+        elif self.teacher is not None:
+            set_action_std(actor, self.train.policy.init_noise_std)
 
     def request_stop(self, *_) -> None:
         """Finish the current iteration, write a checkpoint and return from `learn` (a signal handler)."""

@@ -131,6 +131,21 @@ def test_init_with_a_teacher_goes_on_distilling_the_given_student(teacher_dir, s
     assert any(not torch.equal(before[k], after[k]) for k in before if k != "distribution.std_param")
 
 
+def test_a_student_from_init_acts_with_the_distillations_std_not_its_checkpoints(teacher_dir, tmp_path):
+    """teacher= init=<a PPO run's actor>: the student's DAgger noise is policy.init_noise_std (0.2 by default),
+    not the std PPO had grown (Cassie's readout-PPO student carried 0.2-0.87 and fell at once on the CPU)."""
+    payload = _load(os.path.join(teacher_dir, "model_1.pt"))
+    payload["actor_state_dict"]["distribution.std_param"].fill_(0.9)
+    ppo_actor = tmp_path / "ppo_actor.pt"
+    torch.save(payload, ppo_actor)
+    argv = [*SMALL, "actor=mlp", "policy.actor_hidden_dims=[32,16]", f"teacher={teacher_dir}", f"init={ppo_actor}",
+            "max_iterations=1"]
+    trainer, _ = cpu_trainer(argv)
+    assert torch.allclose(trainer.alg.student.distribution.std_param, torch.full((12,), 0.2))
+    trainer, _ = cpu_trainer([*argv, "policy.init_noise_std=0.3"])
+    assert torch.allclose(trainer.alg.student.distribution.std_param, torch.full((12,), 0.3))
+
+
 def test_a_teacher_saved_before_the_mirror_existed_still_teaches(teacher_dir, tmp_path):
     """Checkpoints from before `asset.mirror_flip_joints` load it as its empty default (A1's shipped MLP was
     refused as "another set-up" on 2026-12-22): the mirror describes the robot, it does not change the labels."""
