@@ -25,7 +25,7 @@ from rsl_rl.algorithms import Distillation
 
 from . import checkpoint
 from .cli import ConfigError, resume_configs
-from .symmetry import ObservationMirror, observation_mirror
+from .symmetry import augment
 
 
 # what must be the same for the teacher's actions to be right labels for the student: the robot, what the actor
@@ -97,21 +97,19 @@ def build(obs, env, student_cfg: dict, teacher: dict, train, device) -> Distilla
     alg: Distillation = Distillation.construct_algorithm(obs, env, cfg, device)
     alg.load({"teacher_state_dict": teacher["actor_state_dict"]}, {"teacher": True}, strict=True)
     if train.symmetry.augmentation:
-        mirror_batches(alg, observation_mirror(env))
+        mirror_batches(alg, env)
     return alg
 
 
-def mirror_batches(alg: Distillation, mirror: ObservationMirror) -> None:
+def mirror_batches(alg: Distillation, env) -> None:
     """Every batch the update reads from `alg`'s storage (one rollout step of every env) followed by its mirror
-    image: observations mirrored, the teacher's actions mirrored as their labels. A feedforward student's
-    reset ignores the doubled done flags."""
+    image (tasks.symmetry.augment, as PPO's minibatches): observations mirrored, the teacher's actions mirrored
+    as their labels. A feedforward student's reset ignores the doubled done flags."""
     per_step = alg.storage.generator
 
     def with_mirror_images():
         for batch in per_step():
-            batch.observations = torch.cat([batch.observations, mirror.observations(batch.observations)], dim=0)
-            labels = batch.privileged_actions
-            batch.privileged_actions = torch.cat([labels, mirror.actions(labels)], dim=0)
+            batch.observations, batch.privileged_actions = augment(env, batch.observations, batch.privileged_actions)
             batch.dones = torch.cat([batch.dones, batch.dones], dim=0)
             yield batch
 
