@@ -347,4 +347,17 @@ def resume_configs(saved: dict, argv: list[str]) -> tuple[TrainCfg, LocomotionCf
     if "device" not in tree:
         train.device = saved["train"]["device"]
     task: LocomotionCfg = _merge(_clear_saved_dicts(LocomotionCfg(), saved["task"]), saved["task"], "saved task", [])
+    _fill_descriptive(task, saved["task"], train.task)
     return train, task
+
+
+def _fill_descriptive(task: LocomotionCfg, saved_task: dict, name: str) -> None:
+    """A checkpoint without `asset.mirror_flip_joints` gets the registered task's: saved before the field
+    existed, or (empty) by a run resumed from such a one before this fill. The field describes the robot
+    (which joints change sign in the mirror image, tasks/symmetry.py) without changing the env, so the old
+    policy's run is the same and the mirror (symmetry, the sweep's mirror gap) works for it; empty, no
+    mirror could be built. Other missing fields keep the dataclass defaults, which may change an old run's
+    behaviour, so they are not filled."""
+    if saved_task.get("asset", {}).get("mirror_flip_joints") or name not in registry.list():
+        return
+    task.asset.mirror_flip_joints = registry.get_cfg(name).asset.mirror_flip_joints

@@ -31,16 +31,13 @@ from .symmetry import augment
 # what must be the same for the teacher's actions to be right labels for the student: the robot, what the actor
 # sees (layout, scales, noise) and what an action means (scale, gains, policy rate)
 MUST_MATCH = ("asset", "observations", "noise", "control")
-# ... except what describes the robot without changing it: the mirror's flipped joints (tasks/symmetry.py), which
-# a checkpoint saved before they existed holds as the field's empty default
-DESCRIPTIVE = ("asset.mirror_flip_joints",)
 
 
 def _differences(teacher_task, task_cfg) -> list[str]:
     differ = []
     for section in MUST_MATCH:
         theirs, ours = (dataclasses.asdict(getattr(c, section)) for c in (teacher_task, task_cfg))
-        differ += [f"{section}.{k}" for k in ours if theirs.get(k) != ours[k] and f"{section}.{k}" not in DESCRIPTIVE]
+        differ += [f"{section}.{k}" for k in ours if theirs.get(k) != ours[k]]
     for key in ("dt", "decimation"):
         if getattr(teacher_task.sim, key) != getattr(task_cfg.sim, key):
             differ.append(f"sim.{key}")

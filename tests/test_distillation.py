@@ -147,8 +147,8 @@ def test_a_student_from_init_acts_with_the_distillations_std_not_its_checkpoints
 
 
 def test_a_teacher_saved_before_the_mirror_existed_still_teaches(teacher_dir, tmp_path):
-    """Checkpoints from before `asset.mirror_flip_joints` load it as its empty default (A1's shipped MLP was
-    refused as "another set-up" on 2026-12-22): the mirror describes the robot, it does not change the labels."""
+    """Checkpoints from before `asset.mirror_flip_joints` (A1's shipped MLP was refused as "another set-up" on
+    2026-12-22) load with the registered task's (tasks.cli.resume_configs), so they match the student's."""
     payload = _load(os.path.join(teacher_dir, "model_1.pt"))
     del payload["config"]["task"]["asset"]["mirror_flip_joints"]
     old = tmp_path / "old_teacher.pt"

@@ -192,7 +192,31 @@ def test_play_sweep_prints_a_deterministic_command_response_table(run_dir, capsy
     assert runs[0] == runs[1]  # deterministic: no noise, no randomization
     (row,) = runs[0]
     assert 0.0 < row.tracking_lin_vel <= 1.0 and 0.0 < row.tracking_ang_vel <= 1.0
-    assert f"{row.vx:+10.2f}" in rows[0]
+    assert f"{row.vx:+10.2f}" in rows[0] and rows[0].endswith(f"{row.mirror_gap:.3f}")
+
+
+def test_the_sweep_mirror_gap_is_zero_for_a_symmetrised_policy_only(run_dir, monkeypatch):
+    """The mirror gap column: a trained policy's actions are not the mirror of its actions on mirrored
+    observations (gap > 0); the same policy averaged with its own mirror image, 0.5 (mu(o) + M mu(M o)), is
+    symmetric by construction, and its gap is 0 to rounding."""
+    from tasks import checkpoint, command_sweep
+    from tasks.cli import resume_configs
+    from tasks.symmetry import observation_mirror
+
+    _, payload = checkpoint.load_resume(run_dir, map_location="cpu")
+    train, task = resume_configs(payload["config"], ["device=cpu"])
+    args = (train, task, payload["actor_state_dict"], [[0.0, 0.0, 0.5]], 2, 6, 2, "cpu")
+    (plain,) = command_sweep.command_response(*args)
+    build = command_sweep.build_actor
+
+    def symmetrised(train, env, state_dict):
+        actor, mirror = build(train, env, state_dict), observation_mirror(env)
+        return lambda obs: 0.5 * (actor(obs) + mirror.actions(actor(mirror.observations(obs))))
+
+    monkeypatch.setattr(command_sweep, "build_actor", symmetrised)
+    (sym,) = command_sweep.command_response(*args)
+    assert plain.mirror_gap > 1e-3
+    assert sym.mirror_gap < 1e-10
 
 
 def test_play_sweep_command_noise_reaches_only_the_policy_commands(run_dir, capsys):
@@ -291,6 +315,26 @@ def test_a_checkpoints_config_comes_back_exactly(task_name):
     assert list(task2.control.stiffness) == list(task.control.stiffness)  # the order the gain lookup uses
     if task_name == "cassie":
         assert _match("thigh_joint_left", task2.control.stiffness, "kp") == 200.0
+
+
+def test_a_checkpoint_older_than_the_mirror_gets_the_tasks_flipped_joints():
+    """A config saved before asset.mirror_flip_joints existed (or re-saved empty by a resume of one) resumes
+    with the registered task's (the field only describes the robot), so symmetry and the sweep's mirror gap
+    work for old policies; a saved list stays as it was saved."""
+    import dataclasses
+
+    from tasks.cli import parse_train_args, resume_configs
+
+    train, task = parse_train_args(["task=cassie", "device=cpu"])
+    saved = {"train": dataclasses.asdict(train), "task": dataclasses.asdict(task)}
+    flipped = list(task.asset.mirror_flip_joints)
+    assert flipped
+    del saved["task"]["asset"]["mirror_flip_joints"]
+    assert list(resume_configs(saved, [])[1].asset.mirror_flip_joints) == flipped
+    saved["task"]["asset"]["mirror_flip_joints"] = []
+    assert list(resume_configs(saved, [])[1].asset.mirror_flip_joints) == flipped
+    saved["task"]["asset"]["mirror_flip_joints"] = flipped[:1]
+    assert list(resume_configs(saved, [])[1].asset.mirror_flip_joints) == flipped[:1]
 
 
 def test_observation_normalisation_reaches_actor_and_critic():
