@@ -11,11 +11,11 @@ template=.devwheels/p1/stage.sh
 old_n=$(ls -d .devwheels/p[0-9]* | wc -l)
 tmp=.devwheels/resplit; rm -rf "$tmp"; mkdir -p "$tmp"
 cp "$template" "$tmp/stage.template"
-for i in $(seq 1 "$old_n"); do cat .devwheels/p$i/part.*; done | split -b "$SIZE" -d -a 1 - "$tmp/part."
+for i in $(seq 1 "$old_n"); do cat .devwheels/p$i/part.*; done | split -b "$SIZE" -d -a 2 - "$tmp/part."  # part.00, part.01, ...: stage.sh sorts them numerically
 rm -rf .devwheels/p[0-9]*
 n=$(ls "$tmp"/part.* | wc -l)
 for i in $(seq 1 "$n"); do
-  d=.devwheels/p$i; mkdir -p "$d"; mv "$tmp/part.$((i - 1))" "$d/"
+  d=.devwheels/p$i; mkdir -p "$d"; mv "$tmp/part.$(printf %02d $((i - 1)))" "$d/"
   # the template is part 1 of old_n: its part number, the count it waits for and its folder become this part's
   sed -e "s/part 1 of $old_n/part $i of $n/" -e "s/-lt $old_n/-lt $n/" -e "s/all $old_n parts/all $n parts/" \
       -e "s#\.devwheels/p1/#.devwheels/p$i/#" -e "s/staged part 1 of $old_n/staged part $i of $n/" \
