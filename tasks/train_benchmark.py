@@ -15,11 +15,14 @@ each env phase synchronised (physics, observations, rewards, resets, as `profile
 logging come on top (the end-to-end figure counts every part).
 `trace=true` also prints torch.profiler's per-op table of one PPO update (`alg.update()` only, after a
 rollout), sorted by GPU time on CUDA: where the learning phase's time goes beyond the Warp kernels.
-Other key=value pairs are training or task overrides, as for tools/train.py.
+Other key=value pairs are training or task overrides, as for tools/train.py; `init=<checkpoint>` times a trained
+policy (the robots it drives load the physics differently from a fresh network's flailing ones), which then
+takes one actor type per command.
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 import torch
@@ -157,7 +160,10 @@ def main(argv: list[str]) -> int:
         # turn, each going on from the robots its predecessors had left, which biased their ratios
         env.load_state_dict(start)
         name = torch.cuda.get_device_name(train.device) if train.device.startswith("cuda") else "CPU"
-        trainer = Trainer(train, task, env, log_dir=None)
+        try:
+            trainer = Trainer(train, task, env, log_dir=None)
+        except ConfigError as exc:  # init= of another shape, a missing teacher, ...
+            raise SystemExit(f"profile train: {exc}") from None
         trainer.learn(2 if train.ppo.graph_update else 1)  # warm-up: compiles, allocator, graphs
         steps = trainer.rsl_cfg["num_steps_per_env"]
         collect = learn = other = 0.0
@@ -182,6 +188,7 @@ def main(argv: list[str]) -> int:
         how += ", readout cache" if trainer.readout_cache else ""
         how += ", sync-free update" if train.ppo.sync_free_update else ""
         how += ", graphed update" if train.ppo.graph_update else ""
+        how += f", weights from {os.path.basename(str(train.init))}" if train.init else ""
         print(f"# {train.task}, {env.num_envs} envs, actor {actor}, T={train.timesteps}{how}, on {name}: "
               f"{iterations} iterations of {steps} steps")
         ms = {k: v / iterations * 1e3 for k, v in dict(collect=collect, inference=inference, stepping=stepping,

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import re
 
+import pytest
 from tool_loader import SMALL_A1_FLAT
 
 
@@ -58,3 +59,32 @@ def test_every_variant_starts_from_the_same_reset_env(monkeypatch):
     (lengths_a, q_a), (lengths_b, q_b) = starts
     assert not lengths_a.any() and not lengths_b.any()
     assert q_a.equal(q_b)
+
+
+def test_init_times_a_trained_policy(monkeypatch, capsys):
+    """`init=<checkpoint>` profiles the checkpoint's policy (a trained one loads the physics differently from a
+    fresh network) and says so in the header."""
+    import os
+
+    import torch
+
+    from tasks import checkpoint, train_benchmark
+
+    shipped = os.path.join(os.path.dirname(__file__), "..", "checkpoints", "a1_flat_mlp_h200_392.pt")
+    built = []
+
+    class Recording(train_benchmark.Trainer):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            built.append({k: v.clone() for k, v in self.alg.actor.state_dict().items()})
+
+    monkeypatch.setattr(train_benchmark, "Trainer", Recording)
+    argv = ["task=a1_flat", "num_envs=8", "device=cpu", "ppo.num_steps_per_env=4", "iterations=1", "kernels=false"]
+    with pytest.raises(SystemExit, match="profile train: init: .* another shape"):  # the critic of SMALL_A1_FLAT
+        train_benchmark.main([*SMALL_A1_FLAT, "actors=mlp", f"init={shipped}"])
+    assert train_benchmark.main([*argv, "actors=mlp", f"init={shipped}"]) == 0
+    assert "weights from a1_flat_mlp_h200_392.pt" in capsys.readouterr().out
+    _, payload = checkpoint.load_resume(shipped, map_location="cpu")
+    saved = payload["actor_state_dict"]
+    weights = [k for k in saved if k in built[0] and k.endswith("weight")]
+    assert len(weights) == 4 and all(torch.equal(built[0][k], saved[k]) for k in weights)
