@@ -100,6 +100,22 @@ def _env_step_time(trainer: Trainer, steps: int) -> tuple[float, dict[str, float
     return elapsed, phases
 
 
+def _solver_load(trainer: Trainer) -> str | None:
+    """MuJoCo Warp's constraint rows, contacts and solver iterations over 8 env steps replaying the rollout's
+    actions (tasks.benchmark.constraint_rows_report; host reads, outside every timing): what the physics of a
+    step costs depends on them, and a policy's robots load them differently from random actions."""
+    from .benchmark import constraint_rows_report  # noqa: PLC0415
+
+    env, actions, k = trainer.env, trainer.alg.storage.actions, [0]
+
+    def step():
+        env.step(actions[k[0] % actions.shape[0]])
+        k[0] += 1
+
+    with torch.inference_mode():
+        return constraint_rows_report(env, step)
+
+
 def _kernel_table(trainer: Trainer) -> None:
     wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
     trainer.learn(trainer.iteration + 1)
@@ -200,6 +216,9 @@ def main(argv: list[str]) -> int:
         split = ", ".join(f"{k} {v / steps * 1e3:.2f}" for k, v in phases.items())
         print(f"  env phases per step, each synchronised (replayed actions): {split} ms; sum "
               f"{sum(phases.values()) / steps * 1e3:.2f} ms against {ms['stepping'] / steps:.2f} ms unsynchronised")
+        rows = _solver_load(trainer)
+        if rows:
+            print("  under this policy's actions: " + rows.replace("\n", "\n  "))
         if opts["kernels"].lower() == "true" and train.device.startswith("cuda"):
             _kernel_table(trainer)
         if opts["trace"].lower() == "true":

@@ -88,3 +88,18 @@ def test_init_times_a_trained_policy(monkeypatch, capsys):
     saved = payload["actor_state_dict"]
     weights = [k for k in saved if k in built[0] and k.endswith("weight")]
     assert len(weights) == 4 and all(torch.equal(built[0][k], saved[k]) for k in weights)
+
+
+def test_the_solver_load_under_the_policy_is_reported_on_mujoco_warp(capsys):
+    """On MuJoCo Warp each variant also reports the constraint rows, contacts and solver iterations under its
+    rollout's actions (what a step's physics costs depends on them; C MuJoCo has none to report)."""
+    from tasks.train_benchmark import main
+
+    argv = ["task=a1", "num_envs=2", "device=cpu", "sim.backend=warp", "terrain.num_rows=2", "terrain.num_cols=2",
+            "ppo.num_steps_per_env=2", "policy.critic_hidden_dims=[32,16]", "policy.actor_hidden_dims=[32,16]",
+            "iterations=1", "actors=mlp", "kernels=false"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    rows = re.search(r"under this policy's actions: constraint rows per env \(8 steps\): max (\d+), .* of njmax (\d+)", out)
+    assert rows and 0 < int(rows.group(1)) <= int(rows.group(2))
+    assert re.search(r"solver iterations per env \(last substep\): max \d+", out)
