@@ -14,6 +14,9 @@ the exports work without the teacher's file.
 With `symmetry.augmentation=true` every stored batch is followed by its left-right mirror image, labelled with
 the teacher's actions mirrored (`mirror_batches`): the student learns the teacher's behaviour and its mirror
 image, so it comes out symmetric even where the teacher is not quite (rsl-rl's Distillation has no symmetry).
+The teacher has to be nearly symmetric already (the sweep's `mirror_gap`): from a one-sided teacher (Cassie's
+MLP, gap 0.8-1.0) the mirrored labels contradict its own and the student learns their average, a poorer gait
+(docs/benchmarks.md, 2026-12-22, sixth session).
 """
 
 from __future__ import annotations
