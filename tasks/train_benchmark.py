@@ -17,7 +17,8 @@ logging come on top (the end-to-end figure counts every part).
 rollout), sorted by GPU time on CUDA: where the learning phase's time goes beyond the Warp kernels.
 Other key=value pairs are training or task overrides, as for tools/train.py; `init=<checkpoint>` times a trained
 policy (the robots it drives load the physics differently from a fresh network's flailing ones), which then
-takes one actor type per command.
+takes one actor type per command; `terrain_level=4` puts every robot on that level with the curriculum held (the
+throughput a run has once its curriculum got there: the physics costs more on harder tiles).
 """
 
 from __future__ import annotations
@@ -48,9 +49,17 @@ LABELS = {"popsan": "PopSAN", "popsan_readout": "PopSAN (readout only)",
 
 
 def _parse(argv: list[str]) -> tuple[dict, list[str]]:
-    opts = {"iterations": "5", "actors": "popsan,mlp", "kernels": "true", "trace": "false"}
+    opts = {"iterations": "5", "actors": "popsan,mlp", "kernels": "true", "trace": "false", "terrain_level": ""}
     given, rest = split_options(argv, opts)
     return {**opts, **given}, rest
+
+
+def _hold(env: LocomotionEnv, value: str) -> None:
+    """`terrain_level=`: every robot on that level from the start, the curriculum held there."""
+    try:
+        env.hold_terrain_level(int(value))
+    except ValueError as exc:  # not an integer, past the top level, a task on a plane
+        raise SystemExit(f"profile train: terrain_level={value}: {exc}") from None
 
 
 def _sync(device: str) -> None:
@@ -170,6 +179,8 @@ def main(argv: list[str]) -> int:
             raise SystemExit(f"profile train: {exc}") from None
         if env is None:
             env = LocomotionEnv(task, device=train.device)
+            if opts["terrain_level"] != "":  # every robot on one level, the curriculum held (the physics cost
+                _hold(env, opts["terrain_level"])  # grows with the terrain's difficulty)
             start = env.state_dict()
         # every variant from the same start (robot states, random streams, curriculum levels): on an H100
         # (2026-12-22) the env stepping of one command's variants rose from 272 to 364 ms per iteration in
@@ -205,6 +216,7 @@ def main(argv: list[str]) -> int:
         how += ", sync-free update" if train.ppo.sync_free_update else ""
         how += ", graphed update" if train.ppo.graph_update else ""
         how += f", weights from {os.path.basename(str(train.init))}" if train.init else ""
+        how += f", every robot on terrain level {opts['terrain_level']}" if opts["terrain_level"] != "" else ""
         print(f"# {train.task}, {env.num_envs} envs, actor {actor}, T={train.timesteps}{how}, on {name}: "
               f"{iterations} iterations of {steps} steps")
         ms = {k: v / iterations * 1e3 for k, v in dict(collect=collect, inference=inference, stepping=stepping,

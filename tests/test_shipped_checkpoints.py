@@ -21,7 +21,11 @@ shows here first, CPU.
   4.74 at the end (docs/benchmarks.md, 2026-12-21 late evening). It inherits the teacher's forward hole;
 - `anymal_c_rough_popsan_h200_readout_ppo_460.pt`: **a spiking ANYmal-C rough policy**, the same recipe on an H200
   (an MLP teacher 650 iterations from level 0, 100 iterations of distillation, 460 of readout-only PPO), mean
-  terrain level 3.98 at the end (docs/benchmarks.md, 2026-12-22). It walks forward too, and turns."""
+  terrain level 3.98 at the end (docs/benchmarks.md, 2026-12-22). It walks forward too, and turns;
+- `cassie_popsan_h100_distill_1318.pt`: **a spiking Cassie policy** on the pyramid stairs (PopSAN (512, 256, 128),
+  T = 5, 169 observations), distilled at 4096 envs on an H100 from an MLP teacher (1177 iterations, level 5.65):
+  600 iterations with symmetry, 201 plain, then 1318 plain from level 0 (`init=` each time), mean terrain level
+  5.9 at the end (docs/benchmarks.md, 2026-12-22 seventh session). It walks forward and turns both ways."""
 
 from __future__ import annotations
 
@@ -83,3 +87,17 @@ def test_the_shipped_anymal_c_popsan_walks_forward_sideways_and_turns_on_a_level
     assert row.tracking_lin_vel > 0.85
     assert abs(row.vx - command[0]) < 0.15 and abs(row.vy - command[1]) < 0.15
     assert abs(row.yaw_rate - command[2]) < 0.15
+
+
+@pytest.mark.parametrize("command", [[0.8, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+def test_the_shipped_cassie_popsan_walks_forward_and_turns_both_ways_on_a_level_3_stairs_tile(command):
+    # these 2 envs, 2026-12-22 (seventh session): vx +0.82 under [0.8, 0, 0], yaw +0.56 / -0.60 rad/s under +-1
+    # (drifting back ~0.1-0.2 m/s as it turns), no resets (the 8-env sweep on level 3: +0.57 with 1 fall of 8,
+    # +0.49 / -0.65; its MLP teacher +0.74, +0.70 / -0.57)
+    row = shipped_response("cassie_popsan_h100_distill_1318.pt", ("cassie", "popsan", 1318), command,
+                           terrain_level=3)
+    assert row.resets == 0
+    if command[2] == 0.0:
+        assert abs(row.vx - command[0]) < 0.25 and abs(row.vy) < 0.25
+    else:  # turns the commanded way at more than a third of the rate
+        assert row.yaw_rate * command[2] > 0.35

@@ -103,3 +103,29 @@ def test_the_solver_load_under_the_policy_is_reported_on_mujoco_warp(capsys):
     rows = re.search(r"under this policy's actions: constraint rows per env \(8 steps\): max (\d+), .* of njmax (\d+)", out)
     assert rows and 0 < int(rows.group(1)) <= int(rows.group(2))
     assert re.search(r"solver iterations per env \(last substep\): max \d+", out)
+
+
+def test_terrain_level_times_every_robot_on_one_held_level(monkeypatch, capsys):
+    """`terrain_level=N` profiles the robots on level N with the curriculum held (a run's throughput once its
+    curriculum got there); a level past the top or a task on a plane ends in a one-line error."""
+    from tasks import train_benchmark
+
+    envs = []
+
+    class Recording(train_benchmark.Trainer):
+        def __init__(self, train, task, env, log_dir=None):
+            envs.append(env)
+            super().__init__(train, task, env, log_dir=log_dir)
+
+    monkeypatch.setattr(train_benchmark, "Trainer", Recording)
+    rough = ["task=a1", "num_envs=4", "device=cpu", "terrain.num_rows=3", "terrain.num_cols=2",
+             "ppo.num_steps_per_env=2", "policy.critic_hidden_dims=[32,16]", "policy.actor_hidden_dims=[32,16]",
+             "iterations=1", "actors=mlp", "kernels=false"]
+    assert train_benchmark.main([*rough, "terrain_level=2"]) == 0
+    assert "every robot on terrain level 2" in capsys.readouterr().out
+    (env,) = envs
+    assert env.curriculum.held and env.curriculum.levels.eq(2).all()
+    with pytest.raises(SystemExit, match=r"profile train: terrain_level=3: terrain level must be an int in \[0, 2\]"):
+        train_benchmark.main([*rough, "terrain_level=3"])
+    with pytest.raises(SystemExit, match="profile train: terrain_level=1: .* runs on a plane"):
+        train_benchmark.main([*SMALL_A1_FLAT, "iterations=1", "actors=mlp", "terrain_level=1"])
