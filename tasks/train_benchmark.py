@@ -18,7 +18,8 @@ rollout), sorted by GPU time on CUDA: where the learning phase's time goes beyon
 Other key=value pairs are training or task overrides, as for tools/train.py; `init=<checkpoint>` times a trained
 policy (the robots it drives load the physics differently from a fresh network's flailing ones), which then
 takes one actor type per command; `terrain_level=4` puts every robot on that level with the curriculum held (the
-throughput a run has once its curriculum got there: the physics costs more on harder tiles).
+throughput a run has once its curriculum got there: on an H100 an A1 readout-PPO iteration took ~25 % longer on
+mean level 4 than on level 0, 2026-12-22).
 """
 
 from __future__ import annotations
@@ -169,6 +170,7 @@ def _update_trace(trainer: Trainer, rows: int = 30) -> None:
 def main(argv: list[str]) -> int:
     opts, rest = _parse(argv)
     iterations = int(opts["iterations"])
+    level = opts["terrain_level"]
     results = {}
     env = None
     for actor in opts["actors"].split(","):
@@ -179,8 +181,8 @@ def main(argv: list[str]) -> int:
             raise SystemExit(f"profile train: {exc}") from None
         if env is None:
             env = LocomotionEnv(task, device=train.device)
-            if opts["terrain_level"] != "":  # every robot on one level, the curriculum held (the physics cost
-                _hold(env, opts["terrain_level"])  # grows with the terrain's difficulty)
+            if level:
+                _hold(env, level)
             start = env.state_dict()
         # every variant from the same start (robot states, random streams, curriculum levels): on an H100
         # (2026-12-22) the env stepping of one command's variants rose from 272 to 364 ms per iteration in
@@ -216,7 +218,7 @@ def main(argv: list[str]) -> int:
         how += ", sync-free update" if train.ppo.sync_free_update else ""
         how += ", graphed update" if train.ppo.graph_update else ""
         how += f", weights from {os.path.basename(str(train.init))}" if train.init else ""
-        how += f", every robot on terrain level {opts['terrain_level']}" if opts["terrain_level"] != "" else ""
+        how += f", every robot on terrain level {level}" if level else ""
         print(f"# {train.task}, {env.num_envs} envs, actor {actor}, T={train.timesteps}{how}, on {name}: "
               f"{iterations} iterations of {steps} steps")
         ms = {k: v / iterations * 1e3 for k, v in dict(collect=collect, inference=inference, stepping=stepping,
