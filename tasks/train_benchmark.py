@@ -24,6 +24,7 @@ mean level 4 than on level 0, 2026-12-22).
 
 from __future__ import annotations
 
+import itertools
 import os
 import time
 
@@ -83,26 +84,34 @@ def _actor_inference_time(trainer: Trainer, steps: int) -> float:
     return time.perf_counter() - t0
 
 
+def _replay(trainer: Trainer):
+    """A function that steps the env with the last rollout's next action, from its first one on."""
+    env, actions, count = trainer.env, trainer.alg.storage.actions, itertools.count()
+    return lambda: env.step(actions[next(count) % actions.shape[0]])
+
+
 def _env_step_time(trainer: Trainer, steps: int) -> tuple[float, dict[str, float]]:
     """Seconds for `steps` env steps alone, replaying the last rollout's actions (the policy's action statistics,
     not random ones, which reset and load the solver differently); then the seconds of each env phase
     (physics, rewards, resets, observations) over as many replayed steps with every phase synchronised
     (`env.profile`): their sum above the first figure is the host work the unsynchronised step hides."""
-    env, actions = trainer.env, trainer.alg.storage.actions
+    env = trainer.env
     with torch.inference_mode():
-        env.step(actions[0])
+        _replay(trainer)()
         _sync(trainer.device)
+        step = _replay(trainer)
         t0 = time.perf_counter()
-        for i in range(steps):
-            env.step(actions[i % actions.shape[0]])
+        for _ in range(steps):
+            step()
         _sync(trainer.device)
         elapsed = time.perf_counter() - t0
         env.profile, saved = True, dict(env.timers)
         for key in env.timers:
             env.timers[key] = 0.0
         try:
-            for i in range(steps):
-                env.step(actions[i % actions.shape[0]])
+            step = _replay(trainer)
+            for _ in range(steps):
+                step()
         finally:
             env.profile = False
         phases = dict(env.timers)
@@ -116,14 +125,8 @@ def _solver_load(trainer: Trainer) -> str | None:
     step costs depends on them, and a policy's robots load them differently from random actions."""
     from .benchmark import constraint_rows_report  # noqa: PLC0415
 
-    env, actions, k = trainer.env, trainer.alg.storage.actions, [0]
-
-    def step():
-        env.step(actions[k[0] % actions.shape[0]])
-        k[0] += 1
-
     with torch.inference_mode():
-        return constraint_rows_report(env, step)
+        return constraint_rows_report(trainer.env, _replay(trainer))
 
 
 def _kernel_table(trainer: Trainer) -> None:
