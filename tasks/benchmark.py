@@ -130,12 +130,13 @@ def constraint_rows_report(env, step, samples: int = 8) -> str | None:
     data = getattr(env.solver, "mjw_data", None)
     if env.backend != "warp" or data is None or not hasattr(data, "nefc"):
         return None
-    rows, contacts, iters = [], [], []
+    rows, contacts, iters, collision = [], [], [], []
     for _ in range(samples):
         step()
         rows.append(data.nefc.numpy().copy())
         contacts.append(int(data.nacon.numpy()[0]))
         iters.append(data.solver_niter.numpy().copy())
+        collision.append(_collision_counts(env))
     rows, iters = np.stack(rows), np.stack(iters)
     over = int((rows > data.njmax).any(axis=0).sum())
     limit = env.solver.mjw_model.opt.iterations
@@ -144,7 +145,37 @@ def constraint_rows_report(env, step, samples: int = 8) -> str | None:
             f"{rows.shape[1]}; contacts in use: max {max(contacts):,} of {data.naconmax:,}\n"
             f"solver iterations per env (last substep): max {int(iters.max())}, 99th percentile "
             f"{np.percentile(iters, 99):.0f}, mean {iters.mean():.2f} of at most {limit}; slowest env per step: "
-            f"mean {iters.max(axis=1).mean():.1f}")
+            f"mean {iters.max(axis=1).mean():.1f}" + _collision_line(collision, _collision_capacity(env), samples))
+
+
+def _collision_counts(env) -> dict[str, int]:
+    """The work counters of Newton's collision pipeline after the last substep's pass (empty without one):
+    shape pairs out of the broad phase, heightfield triangles the midphase handed to the narrow phase (cells
+    not wholly below a shape's box), GJK/MPR candidates, and the contacts it wrote."""
+    pipe = getattr(env, "collision", None)
+    if pipe is None:
+        return {}
+    narrow = pipe.narrow_phase
+    counters = {"shape pairs": pipe.broad_phase_pair_count, "triangle pairs": narrow.triangle_pairs_count,
+                "GJK candidates": narrow.gjk_candidate_pairs_count, "contacts": env.contacts.rigid_contact_count}
+    return {name: int(c.numpy()[0]) for name, c in counters.items() if c is not None}
+
+
+def _collision_capacity(env) -> dict[str, int]:
+    pipe = getattr(env, "collision", None)
+    if pipe is None:
+        return {}
+    return {"triangle pairs": int(pipe.narrow_phase.max_triangle_pairs), "contacts": int(env.contacts.rigid_contact_max)}
+
+
+def _collision_line(counts: list[dict[str, int]], caps: dict[str, int], samples: int) -> str:
+    """One line of the collision pipeline's counters (max over the sampled steps, with its capacity where
+    Newton has one: pairs past it are dropped, and the contacts behind them with them)."""
+    if not counts or not counts[0]:
+        return ""
+    parts = [f"{name} max {max(c[name] for c in counts):,}" + (f" of {cap:,}" if (cap := caps.get(name)) else "")
+             for name in counts[0]]
+    return f"\nNewton collision pipeline ({samples} steps, last substep): " + ", ".join(parts)
 
 
 def _task_names(value) -> list[str]:

@@ -44,6 +44,9 @@ class SimCfg:
     # impossible depths at step edges and launch robots: docs/benchmarks.md); "auto" = newton on a heightfield,
     # mujoco on a plane. C MuJoCo ("mujoco_cpu") always detects its own.
     contacts: str = "auto"
+    # Newton's pipeline only: merge the heightfield-triangle contacts of each shape pair in its global reducer
+    # (Newton's default); False writes each triangle's contacts directly (docs/benchmarks.md: what each costs)
+    reduce_contacts: bool = True
 
 
 @dataclass

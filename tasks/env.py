@@ -166,7 +166,8 @@ class LocomotionEnv:
         self.contact_sensor = SensorContact(model, sensing_bodies=sensing, request_contact_attributes=False)
         if self.newton_contacts:
             # one contact buffer of the solver's capacity (nconmax per env): the conversion keeps at most that many
-            self.collision = newton.CollisionPipeline(model, rigid_contact_max=cfg.sim.nconmax * n)
+            self.collision = newton.CollisionPipeline(model, rigid_contact_max=cfg.sim.nconmax * n,
+                                                      reduce_contacts=cfg.sim.reduce_contacts)
             self.contacts = self.collision.contacts()
         else:
             self.collision = None

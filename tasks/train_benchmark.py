@@ -19,7 +19,10 @@ Other key=value pairs are training or task overrides, as for tools/train.py; `in
 policy (the robots it drives load the physics differently from a fresh network's flailing ones), which then
 takes one actor type per command; `terrain_level=4` puts every robot on that level with the curriculum held (the
 throughput a run has once its curriculum got there: on an H100 an A1 readout-PPO iteration took ~25 % longer on
-mean level 4 than on level 0, 2026-12-22).
+mean level 4 than on level 0, 2026-12-22). `warmup=N` runs N iterations before the timed ones (default: 1, or
+2 with the graphed update): the robots have walked away from their reset poses by then, and the physics costs
+more (on an H100 a real run's collection rose from 248 to 299 ms per iteration over its first 9 iterations,
+2026-12-22), so the first iterations after a reset flatter a run's throughput.
 """
 
 from __future__ import annotations
@@ -51,9 +54,20 @@ LABELS = {"popsan": "PopSAN", "popsan_readout": "PopSAN (readout only)",
 
 
 def _parse(argv: list[str]) -> tuple[dict, list[str]]:
-    opts = {"iterations": "5", "actors": "popsan,mlp", "kernels": "true", "trace": "false", "terrain_level": ""}
+    opts = {"iterations": "5", "actors": "popsan,mlp", "kernels": "true", "trace": "false", "terrain_level": "",
+            "warmup": ""}
     given, rest = split_options(argv, opts)
     return {**opts, **given}, rest
+
+
+def _count(value: str, key: str) -> int:
+    try:
+        count = int(value)
+    except ValueError:
+        count = -1
+    if count < 0:
+        raise SystemExit(f"profile train: {key}={value}: a count of iterations >= 0")
+    return count
 
 
 def _hold(env: LocomotionEnv, value: str) -> None:
@@ -174,6 +188,7 @@ def main(argv: list[str]) -> int:
     opts, rest = _parse(argv)
     iterations = int(opts["iterations"])
     level = opts["terrain_level"]
+    warmup = _count(opts["warmup"] or "0", "warmup")
     results = {}
     env = None
     for actor in opts["actors"].split(","):
@@ -196,7 +211,11 @@ def main(argv: list[str]) -> int:
             trainer = Trainer(train, task, env, log_dir=None)
         except ConfigError as exc:  # init= of another shape, a missing teacher, ...
             raise SystemExit(f"profile train: {exc}") from None
-        trainer.learn(2 if train.ppo.graph_update else 1)  # warm-up: compiles, allocator, graphs
+        # warm-up: compiles, allocator, graphs; `warmup=N` more iterations let the robots walk away from their
+        # reset poses first (2026-12-22, H100: a run's collection rose from 248 to 299 ms per iteration over its
+        # first 9 iterations on level 0, so the first iterations after a reset flatter the throughput)
+        trainer.learn(max(2 if train.ppo.graph_update else 1, warmup))
+        warmed = trainer.iteration
         steps = trainer.rsl_cfg["num_steps_per_env"]
         collect = learn = other = 0.0
         for _ in range(iterations):
@@ -222,6 +241,7 @@ def main(argv: list[str]) -> int:
         how += ", graphed update" if train.ppo.graph_update else ""
         how += f", weights from {os.path.basename(str(train.init))}" if train.init else ""
         how += f", every robot on terrain level {level}" if level else ""
+        how += f", after {warmed} warm-up iterations" if opts["warmup"] else ""
         print(f"# {train.task}, {env.num_envs} envs, actor {actor}, T={train.timesteps}{how}, on {name}: "
               f"{iterations} iterations of {steps} steps")
         ms = {k: v / iterations * 1e3 for k, v in dict(collect=collect, inference=inference, stepping=stepping,

@@ -672,11 +672,15 @@ def test_contact_detection_choice(monkeypatch):
         tasks.make("a1", num_envs=2, device="cpu", **{"sim.contacts": "physx"}, **ROUGH_SMALL)
 
 
-def test_a1_stands_on_the_heightfield_with_newton_contacts():
-    """MuJoCo Warp (CPU path) fed by Newton's contacts: the A1 stands 1 s on the rough terrain with zero actions,
-    every contact the solver gets is within a foot sphere's geometric bound (MuJoCo Warp's own reported depths of
-    metres at step edges), and the feet carry the robot's weight."""
-    e = tasks.make("a1", num_envs=2, device="cpu", **{"sim.backend": "warp"}, **ROUGH_SMALL)
+@pytest.mark.parametrize("reduce_contacts", [True, False])
+def test_a1_stands_on_the_heightfield_with_newton_contacts(reduce_contacts):
+    """MuJoCo Warp (CPU path) fed by Newton's contacts, merged in Newton's reducer or written per triangle
+    (`sim.reduce_contacts`): the A1 stands 1 s on the rough terrain with zero actions, every contact the solver
+    gets is within a foot sphere's geometric bound (MuJoCo Warp's own reported depths of metres at step edges),
+    and the feet carry the robot's weight."""
+    e = tasks.make("a1", num_envs=2, device="cpu", **{"sim.backend": "warp", "sim.reduce_contacts": reduce_contacts},
+                   **ROUGH_SMALL)
+    assert e.collision.narrow_phase.reduce_contacts is reduce_contacts
     zeros = torch.zeros(2, 12)
     for _ in range(50):
         _, rew, done, _ = e.step(zeros)
@@ -698,3 +702,8 @@ def test_a1_stands_on_the_heightfield_with_newton_contacts():
     assert 12 <= int(most) < int(limit)  # four feet, three rows each at least, well inside the solver's rows
     iters, cap = re.search(r"solver iterations per env \(last substep\): max (\d+), .* of at most (\d+)", line).groups()
     assert 1 <= int(iters) < int(cap)  # standing still: the Newton solver converges in a few iterations
+    pairs, triangles, tri_cap, contacts, contact_cap = map(lambda v: int(v.replace(",", "")), re.search(
+        r"Newton collision pipeline \(2 steps, last substep\): shape pairs max ([\d,]+), triangle pairs max "
+        r"([\d,]+) of ([\d,]+), GJK candidates max [\d,]+, contacts max ([\d,]+) of ([\d,]+)$", line).groups())
+    assert pairs >= 2 * 4 and 2 * 4 <= triangles < tri_cap  # every foot of both robots over some cell
+    assert contact_cap == e.contacts.rigid_contact_max and 2 * 4 <= contacts <= n + 2 * 4

@@ -129,3 +129,23 @@ def test_terrain_level_times_every_robot_on_one_held_level(monkeypatch, capsys):
         train_benchmark.main([*rough, "terrain_level=3"])
     with pytest.raises(SystemExit, match="profile train: terrain_level=1: .* runs on a plane"):
         train_benchmark.main([*SMALL_A1_FLAT, "iterations=1", "actors=mlp", "terrain_level=1"])
+
+
+def test_warmup_times_iterations_after_the_robots_walked(monkeypatch, capsys):
+    """`warmup=N` runs N iterations before the timed ones (a run's first iterations after a reset are faster than
+    its steady state), says so in the header, and a bad count ends in a one-line error."""
+    from tasks import train_benchmark
+
+    timed = []
+    learn = train_benchmark.Trainer.learn
+
+    def recording_learn(self, max_iterations=None):
+        timed.append(self.iteration)
+        return learn(self, max_iterations)
+
+    monkeypatch.setattr(train_benchmark.Trainer, "learn", recording_learn)
+    assert train_benchmark.main([*SMALL_A1_FLAT, "iterations=2", "actors=mlp", "kernels=false", "warmup=3"]) == 0
+    assert "after 3 warm-up iterations" in capsys.readouterr().out
+    assert timed[:3] == [0, 3, 4]  # the warm-up call, then one call per timed iteration
+    with pytest.raises(SystemExit, match="profile train: warmup=-1: a count of iterations >= 0"):
+        train_benchmark.main([*SMALL_A1_FLAT, "iterations=1", "actors=mlp", "warmup=-1"])
