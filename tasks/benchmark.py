@@ -36,10 +36,13 @@ def parse_options(argv: list[str], defaults: dict) -> tuple[dict, dict]:
         if "=" not in arg:
             raise SystemExit(f"arguments are key=value, got {arg!r}")
         key, raw = arg.split("=", 1)
-        try:
-            value = ast.literal_eval(raw)
-        except (ValueError, SyntaxError):
-            value = raw
+        if raw.lower() in ("true", "false"):  # as tools/train.py (OmegaConf) reads them
+            value = raw.lower() == "true"
+        else:
+            try:
+                value = ast.literal_eval(raw)
+            except (ValueError, SyntaxError):
+                value = raw
         (opts if key in opts else overrides)[key] = value
     return opts, overrides
 
@@ -90,7 +93,7 @@ def raw_physics_stepper(env, torque_pool=None, state_pool=None):
             wp.copy(control.joint_f, torques)
         for _ in range(dec):
             if env.collision is not None:  # Newton's contact detection is part of the physics
-                env.collision.collide(state, env.contacts)
+                env.detect_contacts(state)
             solver.step(state, state, control, env.contacts if env.collision is not None else None, dt)
 
     pool = list(torque_pool) if torque_pool else [None]
@@ -151,7 +154,8 @@ def constraint_rows_report(env, step, samples: int = 8) -> str | None:
 def _collision_counts(env) -> dict[str, int]:
     """The work counters of Newton's collision pipeline after the last substep's pass (empty without one):
     shape pairs out of the broad phase, heightfield triangles the midphase handed to the narrow phase (cells
-    not wholly below a shape's box), GJK/MPR candidates, and the contacts it wrote."""
+    not wholly below a shape's box), GJK/MPR candidates, and the contacts in the buffer (with
+    `sim.analytic_sphere_contacts` the closed-form sphere contacts appended after the pipeline included)."""
     pipe = getattr(env, "collision", None)
     if pipe is None:
         return {}
@@ -162,10 +166,12 @@ def _collision_counts(env) -> dict[str, int]:
 
 
 def _collision_capacity(env) -> dict[str, int]:
+    """The capacities the counters are held against (Newton drops what passes them)."""
     pipe = getattr(env, "collision", None)
     if pipe is None:
         return {}
-    return {"triangle pairs": int(pipe.narrow_phase.max_triangle_pairs), "contacts": int(env.contacts.rigid_contact_max)}
+    return {"triangle pairs": int(pipe.narrow_phase.max_triangle_pairs),
+            "contacts": int(env.contacts.rigid_contact_max)}
 
 
 def _collision_line(counts: list[dict[str, int]], caps: dict[str, int], samples: int) -> str:

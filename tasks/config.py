@@ -47,6 +47,9 @@ class SimCfg:
     # Newton's pipeline only: merge the heightfield-triangle contacts of each shape pair in its global reducer
     # (Newton's default); False writes each triangle's contacts directly (docs/benchmarks.md: what each costs)
     reduce_contacts: bool = True
+    # Newton's pipeline only: spheres (feet) collide with the heightfield in closed form
+    # (warp_terrain.sphere_contacts) instead of Newton's GJK/MPR against triangle prisms, its costliest kernel
+    analytic_sphere_contacts: bool = False
 
 
 @dataclass

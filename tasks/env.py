@@ -42,7 +42,7 @@ from . import observations as obs_mod
 from . import rewards as rew_mod
 from .config import LocomotionCfg
 from .direction_tracking import direction_tracking
-from .env_build import build_ground, build_solver, randomize_domain
+from .env_build import build_ground, build_solver, randomize_domain, uses_newton_contacts
 from .env_kernels import (
     pd_torque_kernel,
     process_actions_kernel,
@@ -142,6 +142,11 @@ class LocomotionEnv:
             cfg_ground.mu = cfg.terrain.friction
             ground = builder.add_ground_plane(cfg=cfg_ground, label="ground")
         builder.shape_collision_group[ground] = -1  # the ground collides with every env's group
+        spheres = []
+        if cfg.sim.analytic_sphere_contacts and uses_newton_contacts(cfg, self.backend, self.terrain is not None):
+            from warp_terrain.sphere_contacts import filter_sphere_pairs  # noqa: PLC0415
+
+            spheres = filter_sphere_pairs(builder, ground)  # out of Newton's pipeline: written in closed form
         self.model = model = builder.finalize(device=self.wp_device)
         if model.joint_coord_count != n * info.coords_per_env or model.body_count != n * info.bodies_per_env:
             raise RuntimeError("unexpected model layout after replication")
@@ -169,8 +174,13 @@ class LocomotionEnv:
             self.collision = newton.CollisionPipeline(model, rigid_contact_max=cfg.sim.nconmax * n,
                                                       reduce_contacts=cfg.sim.reduce_contacts)
             self.contacts = self.collision.contacts()
+            self.sphere_contacts = None
+            if spheres:
+                from warp_terrain.sphere_contacts import SphereHeightfieldContacts  # noqa: PLC0415
+
+                self.sphere_contacts = SphereHeightfieldContacts(model, ground, spheres)
         else:
-            self.collision = None
+            self.collision = self.sphere_contacts = None
             self.contacts = newton.Contacts(self.solver.get_max_contact_count(), 0, device=self.wp_device)
         self._cpu_diverged = False
         if self.backend == "mujoco_cpu":
@@ -438,6 +448,12 @@ class LocomotionEnv:
         return self.get_observations()
 
     # ---------------------------------------------------------------- phases
+    def detect_contacts(self, state) -> None:
+        """Newton's contact detection into `self.contacts`, then the spheres' closed-form heightfield contacts."""
+        self.collision.collide(state, self.contacts)
+        if self.sphere_contacts is not None:
+            self.sphere_contacts.append(state, self.contacts)
+
     def _physics(self) -> None:
         """`decimation` PD + solver steps; the last one exports contacts and updates the contact sensor."""
         n, a, info = self.num_envs, self.num_actions, self.robot
@@ -462,7 +478,7 @@ class LocomotionEnv:
             )
             last = i == self.decimation - 1
             if self.collision is not None:  # Newton's contacts feed every substep
-                self.collision.collide(self.state, self.contacts)
+                self.detect_contacts(self.state)
             self.solver.step(
                 self.state,
                 self.state,

@@ -113,16 +113,26 @@ def randomize_domain(model, cfg: LocomotionCfg, info: RobotInfo, n: int, robot_s
     return wp.array(friction, dtype=float), wp.array(added_mass, dtype=float), wp.array(strength, dtype=float)
 
 
-def build_solver(model, cfg: LocomotionCfg, backend: str, separate_worlds: bool, n: int, has_terrain: bool):
-    """The MuJoCo solver (MuJoCo Warp, or C MuJoCo on one shared world) and whether Newton's collision
-    pipeline supplies its contacts (`sim.contacts`; "auto": Newton's on MuJoCo Warp with a heightfield)."""
-    sim = cfg.sim
-    contacts = sim.contacts
+def uses_newton_contacts(cfg: LocomotionCfg, backend: str, has_terrain: bool) -> bool:
+    """Whether Newton's collision pipeline supplies the solver's contacts (`sim.contacts`; "auto": Newton's on
+    MuJoCo Warp with a heightfield)."""
+    contacts = cfg.sim.contacts
     if contacts == "auto":
         contacts = "newton" if backend == "warp" and has_terrain else "mujoco"
     if contacts == "newton" and backend != "warp":
         raise ValueError("sim.contacts='newton' needs the MuJoCo Warp backend (sim.backend 'warp' or 'auto' on CUDA)")
-    newton_contacts = contacts == "newton"
+    if cfg.sim.analytic_sphere_contacts and not (contacts == "newton" and has_terrain):
+        raise ValueError("sim.analytic_sphere_contacts needs a heightfield and Newton's contacts (MuJoCo Warp, "
+                         f"sim.contacts 'newton' or 'auto'); here: backend {backend!r}, sim.contacts "
+                         f"{cfg.sim.contacts!r}, {'a heightfield' if has_terrain else 'a plane'}")
+    return contacts == "newton"
+
+
+def build_solver(model, cfg: LocomotionCfg, backend: str, separate_worlds: bool, n: int, has_terrain: bool):
+    """The MuJoCo solver (MuJoCo Warp, or C MuJoCo on one shared world) and whether Newton's collision
+    pipeline supplies its contacts (`sim.contacts`; "auto": Newton's on MuJoCo Warp with a heightfield)."""
+    sim = cfg.sim
+    newton_contacts = uses_newton_contacts(cfg, backend, has_terrain)
     per_world = 1 if separate_worlds else n
     kwargs = dict(
         use_mujoco_cpu=backend == "mujoco_cpu",

@@ -27,6 +27,7 @@ STATIC_MODULES = (
     "warp_terrain.generate",
     "warp_terrain.sampling",
     "warp_terrain.curriculum",
+    "warp_terrain.sphere_contacts",
 )
 
 

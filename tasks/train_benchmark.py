@@ -18,8 +18,8 @@ rollout), sorted by GPU time on CUDA: where the learning phase's time goes beyon
 Other key=value pairs are training or task overrides, as for tools/train.py; `init=<checkpoint>` times a trained
 policy (the robots it drives load the physics differently from a fresh network's flailing ones), which then
 takes one actor type per command; `terrain_level=4` puts every robot on that level with the curriculum held (the
-throughput a run has once its curriculum got there: on an H100 an A1 readout-PPO iteration took ~25 % longer on
-mean level 4 than on level 0, 2026-12-22). `warmup=N` runs N iterations before the timed ones (default: 1, or
+throughput a run has once its curriculum got there: on an H100 from a reset, 3 % less on level 4 than on level 0
+and 8 % less on level 8, 2026-12-22). `warmup=N` runs N iterations before the timed ones (default: 1, or
 2 with the graphed update): the robots have walked away from their reset poses by then, and the physics costs
 more (on an H100 a real run's collection rose from 248 to 299 ms per iteration over its first 9 iterations,
 2026-12-22), so the first iterations after a reset flatter a run's throughput.

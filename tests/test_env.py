@@ -672,15 +672,18 @@ def test_contact_detection_choice(monkeypatch):
         tasks.make("a1", num_envs=2, device="cpu", **{"sim.contacts": "physx"}, **ROUGH_SMALL)
 
 
-@pytest.mark.parametrize("reduce_contacts", [True, False])
-def test_a1_stands_on_the_heightfield_with_newton_contacts(reduce_contacts):
-    """MuJoCo Warp (CPU path) fed by Newton's contacts, merged in Newton's reducer or written per triangle
-    (`sim.reduce_contacts`): the A1 stands 1 s on the rough terrain with zero actions, every contact the solver
-    gets is within a foot sphere's geometric bound (MuJoCo Warp's own reported depths of metres at step edges),
-    and the feet carry the robot's weight."""
-    e = tasks.make("a1", num_envs=2, device="cpu", **{"sim.backend": "warp", "sim.reduce_contacts": reduce_contacts},
-                   **ROUGH_SMALL)
-    assert e.collision.narrow_phase.reduce_contacts is reduce_contacts
+@pytest.mark.parametrize("mode", ["reduced", "per_triangle", "analytic_spheres"])
+def test_a1_stands_on_the_heightfield_with_newton_contacts(mode):
+    """MuJoCo Warp (CPU path) fed by Newton's contacts, merged in Newton's reducer, written per triangle
+    (`sim.reduce_contacts=false`), or with the feet's in closed form (`sim.analytic_sphere_contacts`): the A1
+    stands 1 s on the rough terrain with zero actions, every contact the solver gets is within a foot sphere's
+    geometric bound (MuJoCo Warp's own reported depths of metres at step edges), and the feet carry the robot's
+    weight."""
+    sim = {"reduced": {}, "per_triangle": {"sim.reduce_contacts": False},
+           "analytic_spheres": {"sim.analytic_sphere_contacts": True}}[mode]
+    e = tasks.make("a1", num_envs=2, device="cpu", **{"sim.backend": "warp", **sim}, **ROUGH_SMALL)
+    assert e.collision.narrow_phase.reduce_contacts is (mode != "per_triangle")
+    assert (e.sphere_contacts is not None) is (mode == "analytic_spheres")
     zeros = torch.zeros(2, 12)
     for _ in range(50):
         _, rew, done, _ = e.step(zeros)
@@ -705,5 +708,8 @@ def test_a1_stands_on_the_heightfield_with_newton_contacts(reduce_contacts):
     pairs, triangles, tri_cap, contacts, contact_cap = map(lambda v: int(v.replace(",", "")), re.search(
         r"Newton collision pipeline \(2 steps, last substep\): shape pairs max ([\d,]+), triangle pairs max "
         r"([\d,]+) of ([\d,]+), GJK candidates max [\d,]+, contacts max ([\d,]+) of ([\d,]+)$", line).groups())
-    assert pairs >= 2 * 4 and 2 * 4 <= triangles < tri_cap  # every foot of both robots over some cell
-    assert contact_cap == e.contacts.rigid_contact_max and 2 * 4 <= contacts <= n + 2 * 4
+    assert contact_cap == e.contacts.rigid_contact_max and contacts >= 2 * 4  # every foot of both robots
+    if e.sphere_contacts is None:
+        assert pairs >= 2 * 4 and 2 * 4 <= triangles < tri_cap  # every foot over some cell
+    else:  # the feet left Newton's pipeline (2026-12-22: 18 shape pairs of 26 stay); one contact each, standing
+        assert triangles == 0 and contacts == 2 * 4 and pairs > 0

@@ -47,3 +47,15 @@ def test_dispatcher_help_and_errors():
     refused = _profile("train", "task=a1", "bogus=1")
     assert refused.returncode != 0 and "Traceback" not in refused.stderr
     assert "profile train: unknown key 'bogus'" in refused.stderr
+
+
+def test_bool_overrides_read_as_train_py_reads_them():
+    """`sim.use_cuda_graph=false` / `=true` / `=True` are booleans for the tools parsed by `parse_options`
+    (profile env, precompile), as for tools/train.py; other words stay strings."""
+    from tasks.benchmark import parse_options
+
+    opts, overrides = parse_options(["steps=5", "sim.use_cuda_graph=false", "sim.reduce_contacts=True",
+                                     "sim.analytic_sphere_contacts=true", "sim.contacts=newton"], {"steps": 1})
+    assert opts == {"steps": 5}
+    assert overrides == {"sim.use_cuda_graph": False, "sim.reduce_contacts": True,
+                         "sim.analytic_sphere_contacts": True, "sim.contacts": "newton"}

@@ -8,7 +8,8 @@
     cur = TerrainCurriculum(terrain, num_envs)           # levels, types, env_origins on the device
 
 Modules: config (TerrainCfg, type names), generate (kernels), terrain (Terrain), sampling
-(HeightScanner), curriculum (TerrainCurriculum), newton_shape (builder helpers), export (PNG / USD),
+(HeightScanner), curriculum (TerrainCurriculum), newton_shape (builder helpers), sphere_contacts (closed-form
+sphere-heightfield contacts for Newton's contact buffer), export (PNG / USD),
 benchmark (`python tools/profile.py terrain`).
 """
 
