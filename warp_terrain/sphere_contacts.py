@@ -19,6 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 import warp as wp
+
+wp.set_module_options({"enable_backward": False})  # contacts are not differentiated
+
 SECOND_CONTACT_COS = 0.9  # a second contact only where its normal turns > ~25.8 deg from the deepest's
 FACE_COS = 0.9999  # ... and only from a triangle's face (an edge or vertex of a coplanar neighbour is no contact)
 
