@@ -38,9 +38,10 @@ POLICIES = {"a1_flat_mlp_h200_392.pt": ("mlp", 392), "a1_flat_popsan_cpu_kicksta
             "a1_flat_popsan_h100_distill_ppo_268.pt": ("popsan", 268)}
 
 
-def shipped_response(name: str, expect: tuple, command: list[float], **kwargs):
+def shipped_response(name: str, expect: tuple, command: list[float], sim: dict | None = None, **kwargs):
     """The shipped policy `name` checked to be stripped and to be (task, actor, iteration) `expect`, then rolled
-    out deterministically under `command` on 2 CPU envs for 100 steps (the last 50 measured)."""
+    out deterministically under `command` on 2 CPU envs for 100 steps (the last 50 measured), with the task's
+    `sim` fields set from `sim` if given."""
     from tasks import checkpoint
     from tasks.cli import resume_configs
     from tasks.command_sweep import command_response
@@ -49,6 +50,8 @@ def shipped_response(name: str, expect: tuple, command: list[float], **kwargs):
     assert "optimizer_state_dict" not in payload  # stripped: a policy, not a run to resume
     train, task = resume_configs(payload["config"], [])
     assert (train.task, train.actor, payload["iter"]) == expect
+    for key, value in (sim or {}).items():
+        setattr(task.sim, key, value)
     (row,) = command_response(train, task, payload["actor_state_dict"], [command], num_envs=2, steps=100,
                               settle_steps=50, device="cpu", **kwargs)
     return row
@@ -74,6 +77,17 @@ def test_the_shipped_rough_policies_walk_a_level_3_tile(name, command):
     # measured 0.92-0.97 (MLP, 8-env sweeps on levels 0, 3, 5, 2026-12-15) and 0.89-0.97 (PopSAN, levels 2, 4, 6,
     # 2026-12-21)
     assert row.tracking_lin_vel > 0.8
+    assert abs(row.vx - command[0]) < 0.2 and abs(row.vy - command[1]) < 0.2
+
+
+@pytest.mark.parametrize("command", [[-0.8, 0.0, 0.0], [0.0, 0.5, 0.0]])
+def test_the_shipped_rough_popsan_walks_on_closed_form_foot_contacts(command):
+    """The A1-rough student, trained on Newton's GJK contacts, walks as well on MuJoCo Warp (CPU) with the feet's
+    contacts in closed form (`sim.analytic_sphere_contacts`; 8-env sweep, level 3, 2026-12-22: vx -0.73 / -0.72,
+    vy +0.46 / +0.45 with and without)."""
+    row = shipped_response("a1_rough_popsan_h100_readout_ppo_652.pt", ("a1", "popsan", 652), command,
+                           sim={"backend": "warp", "analytic_sphere_contacts": True}, terrain_level=3)
+    assert row.resets == 0 and row.tracking_lin_vel > 0.8
     assert abs(row.vx - command[0]) < 0.2 and abs(row.vy - command[1]) < 0.2
 
 

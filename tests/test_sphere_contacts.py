@@ -219,3 +219,12 @@ def test_analytic_sphere_contacts_need_a_heightfield_and_newtons_contacts():
         tasks.make("a1", num_envs=2, device="cpu", **{"sim.analytic_sphere_contacts": True})
     with pytest.raises(ValueError, match="sim.analytic_sphere_contacts needs .*a plane"):
         tasks.make("a1_flat", num_envs=2, device="cpu", **{"sim.backend": "warp", "sim.analytic_sphere_contacts": True})
+
+
+def test_a_non_finite_sphere_gets_no_contact():
+    """A diverged env's NaN or infinite pose writes nothing (and scans no cells), beside a sphere that touches."""
+    z = np.zeros((5, 6), np.float32)
+    centres = np.array([[0.0, 0.0, 0.01], [np.nan, 0.0, 0.0], [np.inf, -np.inf, 0.0]])
+    res = _launch(z, 0.5, 0.4, np.zeros(3), np.array([0, 0, 0, 1.0]), centres, [0.02] * 3,
+                  np.array([0, 0, 0, 1.0]), np.zeros(3))
+    assert res["count"] == 1 and res["shape1"][0] == 0

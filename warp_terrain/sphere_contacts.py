@@ -151,6 +151,8 @@ def sphere_heightfield_contacts_kernel(
     X_ws = wp.transform_multiply(X_wb, shape_transform[shape])
     inv_field = wp.transform_inverse(field_xform)
     p = wp.transform_point(inv_field, wp.transform_get_translation(X_ws))  # centre in the field's frame
+    if not (wp.isfinite(p[0]) and wp.isfinite(p[1]) and wp.isfinite(p[2])):
+        return  # a diverged env (reset by the env): no contacts, and no cell range from a NaN
     radius = shape_scale[shape][0]
     margin_t = shape_margin[field_shape]
     margin_s = shape_margin[shape]
