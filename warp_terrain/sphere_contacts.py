@@ -79,7 +79,8 @@ def cell_triangle(z: wp.array2d(dtype=float), row: int, col: int, sub: int, hx: 
 
 @wp.func
 def triangle_candidate(p: wp.vec3, radius: float, a: wp.vec3, b: wp.vec3, c: wp.vec3):
-    """(separation of the sphere's surface from the triangle, unit normal out of the terrain, terrain point).
+    """(separation of the sphere's surface from the triangle, unit normal out of the terrain, terrain point,
+    whether that normal is the triangle's face normal rather than an edge's or a vertex's).
 
     A centre above the triangle's plane: distance to its closest point. Below it and over the triangle's
     footprint in the field's xy plane: minus the plane distance along the triangle's normal (the terrain is
@@ -94,10 +95,10 @@ def triangle_candidate(p: wp.vec3, radius: float, a: wp.vec3, b: wp.vec3, c: wp.
         normal = n
         if dist > 1.0e-9:
             normal = delta / dist
-        return dist - radius, normal, q
+        return dist - radius, normal, q, wp.dot(normal, n) > FACE_COS
     if not over_footprint(p, a, b, c):
-        return 1.0e30, n, a
-    return height - radius, n, p - height * n  # the centre's projection onto the plane
+        return 1.0e30, n, a, False
+    return height - radius, n, p - height * n, True  # the centre's projection onto the plane
 
 
 @wp.func
@@ -171,7 +172,7 @@ def sphere_heightfield_contacts_kernel(
         for col in range(col0, col1 + 1):
             for sub in range(2):
                 a, b, c = cell_triangle(z, row, col, sub, hx, hy, dx, dy)
-                d, n, q = triangle_candidate(p, radius, a, b, c)
+                d, n, q, _face = triangle_candidate(p, radius, a, b, c)
                 if d < best_d:
                     best_d = d
                     best_n = n
@@ -186,8 +187,7 @@ def sphere_heightfield_contacts_kernel(
         for col in range(col0, col1 + 1):
             for sub in range(2):
                 a, b, c = cell_triangle(z, row, col, sub, hx, hy, dx, dy)
-                d, n, q = triangle_candidate(p, radius, a, b, c)
-                face = wp.dot(n, wp.normalize(wp.cross(b - a, c - a))) > FACE_COS
+                d, n, q, face = triangle_candidate(p, radius, a, b, c)
                 if d < second_d and face and wp.dot(n, best_n) < SECOND_CONTACT_COS:
                     second_d = d
                     second_n = n
