@@ -38,6 +38,8 @@ def parse_options(argv: list[str], defaults: dict) -> tuple[dict, dict]:
         key, raw = arg.split("=", 1)
         if raw.lower() in ("true", "false"):  # as tools/train.py (OmegaConf) reads them
             value = raw.lower() == "true"
+        elif raw.lower() == "null":
+            value = None
         else:
             try:
                 value = ast.literal_eval(raw)
@@ -155,14 +157,18 @@ def _collision_counts(env) -> dict[str, int]:
     """The work counters of Newton's collision pipeline after the last substep's pass (empty without one):
     shape pairs out of the broad phase, heightfield triangles the midphase handed to the narrow phase (cells
     not wholly below a shape's box), GJK/MPR candidates, and the contacts in the buffer (with
-    `sim.analytic_sphere_contacts` the closed-form sphere contacts appended after the pipeline included)."""
+    `sim.analytic_sphere_contacts` the closed-form sphere contacts appended after the pipeline included, and
+    the number of spheres taken out of the pipeline)."""
     pipe = getattr(env, "collision", None)
     if pipe is None:
         return {}
     narrow = pipe.narrow_phase
     counters = {"shape pairs": pipe.broad_phase_pair_count, "triangle pairs": narrow.triangle_pairs_count,
                 "GJK candidates": narrow.gjk_candidate_pairs_count, "contacts": env.contacts.rigid_contact_count}
-    return {name: int(c.numpy()[0]) for name, c in counters.items() if c is not None}
+    counts = {name: int(c.numpy()[0]) for name, c in counters.items() if c is not None}
+    if (spheres := getattr(env, "sphere_contacts", None)) is not None:
+        counts["closed-form spheres"] = int(spheres.spheres.shape[0])
+    return counts
 
 
 def _collision_capacity(env) -> dict[str, int]:

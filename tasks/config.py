@@ -49,7 +49,9 @@ class SimCfg:
     reduce_contacts: bool = True
     # Newton's pipeline only: spheres (feet) collide with the heightfield in closed form
     # (warp_terrain.sphere_contacts) instead of Newton's GJK/MPR against triangle prisms, its costliest kernel
-    analytic_sphere_contacts: bool = False
+    # (A1 rough on an H100: 1.29x the env-steps/s; docs/benchmarks.md). None: wherever Newton's pipeline meets a
+    # heightfield; True: required (an error elsewhere); False: Newton's GJK/MPR for them too
+    analytic_sphere_contacts: bool | None = None
 
 
 @dataclass

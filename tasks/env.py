@@ -42,7 +42,7 @@ from . import observations as obs_mod
 from . import rewards as rew_mod
 from .config import LocomotionCfg
 from .direction_tracking import direction_tracking
-from .env_build import build_ground, build_solver, randomize_domain, uses_newton_contacts
+from .env_build import build_ground, build_solver, randomize_domain, uses_analytic_sphere_contacts
 from .env_kernels import (
     pd_torque_kernel,
     process_actions_kernel,
@@ -143,7 +143,7 @@ class LocomotionEnv:
             ground = builder.add_ground_plane(cfg=cfg_ground, label="ground")
         builder.shape_collision_group[ground] = -1  # the ground collides with every env's group
         spheres = []
-        if cfg.sim.analytic_sphere_contacts and uses_newton_contacts(cfg, self.backend, self.terrain is not None):
+        if uses_analytic_sphere_contacts(cfg, self.backend, self.terrain is not None):
             from warp_terrain.sphere_contacts import filter_sphere_pairs  # noqa: PLC0415
 
             spheres = filter_sphere_pairs(builder, ground)  # out of Newton's pipeline: written in closed form

@@ -121,11 +121,18 @@ def uses_newton_contacts(cfg: LocomotionCfg, backend: str, has_terrain: bool) ->
         contacts = "newton" if backend == "warp" and has_terrain else "mujoco"
     if contacts == "newton" and backend != "warp":
         raise ValueError("sim.contacts='newton' needs the MuJoCo Warp backend (sim.backend 'warp' or 'auto' on CUDA)")
-    if cfg.sim.analytic_sphere_contacts and not (contacts == "newton" and has_terrain):
+    if cfg.sim.analytic_sphere_contacts is True and not (contacts == "newton" and has_terrain):
         raise ValueError("sim.analytic_sphere_contacts needs a heightfield and Newton's contacts (MuJoCo Warp, "
                          f"sim.contacts 'newton' or 'auto'); here: backend {backend!r}, sim.contacts "
                          f"{cfg.sim.contacts!r}, {'a heightfield' if has_terrain else 'a plane'}")
     return contacts == "newton"
+
+
+def uses_analytic_sphere_contacts(cfg: LocomotionCfg, backend: str, has_terrain: bool) -> bool:
+    """Whether the spheres' heightfield contacts are written in closed form (`sim.analytic_sphere_contacts`;
+    None: wherever Newton's pipeline meets a heightfield; True where it cannot is an error)."""
+    possible = uses_newton_contacts(cfg, backend, has_terrain) and has_terrain
+    return possible and cfg.sim.analytic_sphere_contacts is not False
 
 
 def build_solver(model, cfg: LocomotionCfg, backend: str, separate_worlds: bool, n: int, has_terrain: bool):

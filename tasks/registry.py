@@ -10,6 +10,7 @@ from __future__ import annotations
 import builtins
 import dataclasses
 import difflib
+import typing
 from collections.abc import Callable
 from typing import Any
 
@@ -80,6 +81,22 @@ def valid_keys(obj: Any, prefix: str = "") -> builtins.list[str]:
     return keys
 
 
+def _coerce_unset(key: str, declared: Any, new: Any) -> Any:
+    """An override of a field that is None now (`njmax: int | None = None`), checked against its declared
+    type's non-None member (a bool, int, float or str; other types are taken as given)."""
+    members = [t for t in typing.get_args(declared) if t is not type(None)]
+    if new is None or len(members) != 1 or members[0] not in (bool, int, float, str):
+        return new
+    kind = members[0]
+    if kind is float and isinstance(new, int) and not isinstance(new, bool):
+        return float(new)
+    if kind is int and isinstance(new, float) and new.is_integer():
+        return int(new)
+    if not isinstance(new, kind) or (kind is not bool and isinstance(new, bool)):
+        raise TypeError(f"override {key!r} expects {kind.__name__} or null, got {new!r}")
+    return new
+
+
 def _coerce(key: str, old: Any, new: Any) -> Any:
     if isinstance(old, bool) and not isinstance(new, bool):
         raise TypeError(f"override {key!r} expects a bool, got {new!r}")
@@ -135,6 +152,8 @@ def apply_overrides(cfg: LocomotionCfg, overrides: dict[str, Any]) -> None:
                 old = getattr(obj, part)
                 if dataclasses.is_dataclass(old) and not dataclasses.is_dataclass(value):
                     raise TypeError(f"override {key!r} names a config group; set its fields instead")
+                if old is None:
+                    value = _coerce_unset(key, typing.get_type_hints(type(obj)).get(part), value)
                 setattr(obj, part, _coerce(key, old, value))
             else:
                 obj = getattr(obj, part)

@@ -666,6 +666,10 @@ def test_contact_detection_choice(monkeypatch):
     assert rough.newton_contacts and rough.collision is not None and not rough.solver._use_mujoco_contacts
     assert not flat.newton_contacts and flat.collision is None and flat.solver._use_mujoco_contacts
     assert not own.newton_contacts and own.solver._use_mujoco_contacts
+    # the feet's spheres go closed form wherever Newton's pipeline meets the heightfield (`None`: the default)
+    assert rough.cfg.sim.analytic_sphere_contacts is None
+    assert rough.sphere_contacts is not None and rough.sphere_contacts.spheres.shape[0] == 2 * 4
+    assert flat.sphere_contacts is None and own.sphere_contacts is None
     with pytest.raises(ValueError, match="sim.contacts='newton' needs the MuJoCo Warp backend"):
         tasks.make("a1", num_envs=2, device="cpu", **{"sim.contacts": "newton"}, **ROUGH_SMALL)
     with pytest.raises(ValueError, match="sim.contacts must be"):
@@ -679,7 +683,8 @@ def test_a1_stands_on_the_heightfield_with_newton_contacts(mode):
     stands 1 s on the rough terrain with zero actions, every contact the solver gets is within a foot sphere's
     geometric bound (MuJoCo Warp's own reported depths of metres at step edges), and the feet carry the robot's
     weight."""
-    sim = {"reduced": {}, "per_triangle": {"sim.reduce_contacts": False},
+    sim = {"reduced": {"sim.analytic_sphere_contacts": False},
+           "per_triangle": {"sim.reduce_contacts": False, "sim.analytic_sphere_contacts": False},
            "analytic_spheres": {"sim.analytic_sphere_contacts": True}}[mode]
     e = tasks.make("a1", num_envs=2, device="cpu", **{"sim.backend": "warp", **sim}, **ROUGH_SMALL)
     assert e.collision.narrow_phase.reduce_contacts is (mode != "per_triangle")
@@ -707,7 +712,9 @@ def test_a1_stands_on_the_heightfield_with_newton_contacts(mode):
     assert 1 <= int(iters) < int(cap)  # standing still: the Newton solver converges in a few iterations
     pairs, triangles, tri_cap, contacts, contact_cap = map(lambda v: int(v.replace(",", "")), re.search(
         r"Newton collision pipeline \(2 steps, last substep\): shape pairs max ([\d,]+), triangle pairs max "
-        r"([\d,]+) of ([\d,]+), GJK candidates max [\d,]+, contacts max ([\d,]+) of ([\d,]+)$", line).groups())
+        r"([\d,]+) of ([\d,]+), GJK candidates max [\d,]+, contacts max ([\d,]+) of ([\d,]+)"
+        r"(?:, closed-form spheres max 8)?$", line).groups())
+    assert ("closed-form spheres" in line) is (e.sphere_contacts is not None)
     assert contact_cap == e.contacts.rigid_contact_max and contacts >= 2 * 4  # every foot of both robots
     if e.sphere_contacts is None:
         assert pairs >= 2 * 4 and 2 * 4 <= triangles < tri_cap  # every foot over some cell

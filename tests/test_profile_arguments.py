@@ -59,3 +59,17 @@ def test_bool_overrides_read_as_train_py_reads_them():
     assert opts == {"steps": 5}
     assert overrides == {"sim.use_cuda_graph": False, "sim.reduce_contacts": True,
                          "sim.analytic_sphere_contacts": True, "sim.contacts": "newton"}
+    _, overrides = parse_options(["sim.analytic_sphere_contacts=null", "sim.njmax=null"], {})
+    assert overrides == {"sim.analytic_sphere_contacts": None, "sim.njmax": None}  # OmegaConf's null
+
+
+def test_the_closed_form_sphere_switch_takes_true_false_or_null():
+    """`sim.analytic_sphere_contacts`: None (closed form wherever Newton's pipeline meets a heightfield, the
+    default), True (required) or False; a word that is none of these is refused naming the key."""
+    import tasks
+
+    assert tasks.get_cfg("a1").sim.analytic_sphere_contacts is None
+    for value in (True, False, None):
+        assert tasks.get_cfg("a1", **{"sim.analytic_sphere_contacts": value}).sim.analytic_sphere_contacts is value
+    with pytest.raises((TypeError, ValueError), match="analytic_sphere_contacts"):
+        tasks.get_cfg("a1", **{"sim.analytic_sphere_contacts": "sometimes"})
