@@ -81,11 +81,17 @@ def valid_keys(obj: Any, prefix: str = "") -> builtins.list[str]:
     return keys
 
 
-def _coerce_unset(key: str, declared: Any, new: Any) -> Any:
-    """An override of a field that is None now (`njmax: int | None = None`), checked against its declared
-    type's non-None member (a bool, int, float or str; other types are taken as given)."""
-    members = [t for t in typing.get_args(declared) if t is not type(None)]
-    if new is None or len(members) != 1 or members[0] not in (bool, int, float, str):
+def _coerce_declared(key: str, declared: Any, new: Any) -> Any:
+    """An override checked against the field's declared type, where its present value cannot tell (`njmax:
+    int | None = None` now None, or a null aimed at any field): null only where the type admits None; otherwise
+    the one non-None member of a bool, int, float or str type (other types are taken as given)."""
+    members = [t for t in typing.get_args(declared) if t is not type(None)] if typing.get_args(declared) else [declared]
+    takes_null = type(None) in typing.get_args(declared)
+    if new is None:
+        if not takes_null and declared in (bool, int, float, str):
+            raise TypeError(f"override {key!r} expects {declared.__name__}, got null")
+        return new
+    if len(members) != 1 or members[0] not in (bool, int, float, str):
         return new
     kind = members[0]
     if kind is float and isinstance(new, int) and not isinstance(new, bool):
@@ -93,7 +99,7 @@ def _coerce_unset(key: str, declared: Any, new: Any) -> Any:
     if kind is int and isinstance(new, float) and new.is_integer():
         return int(new)
     if not isinstance(new, kind) or (kind is not bool and isinstance(new, bool)):
-        raise TypeError(f"override {key!r} expects {kind.__name__} or null, got {new!r}")
+        raise TypeError(f"override {key!r} expects {kind.__name__}{' or null' if takes_null else ''}, got {new!r}")
     return new
 
 
@@ -152,8 +158,10 @@ def apply_overrides(cfg: LocomotionCfg, overrides: dict[str, Any]) -> None:
                 old = getattr(obj, part)
                 if dataclasses.is_dataclass(old) and not dataclasses.is_dataclass(value):
                     raise TypeError(f"override {key!r} names a config group; set its fields instead")
-                if old is None:
-                    value = _coerce_unset(key, typing.get_type_hints(type(obj)).get(part), value)
-                setattr(obj, part, _coerce(key, old, value))
+                if old is None or value is None:
+                    value = _coerce_declared(key, typing.get_type_hints(type(obj)).get(part), value)
+                else:
+                    value = _coerce(key, old, value)
+                setattr(obj, part, value)
             else:
                 obj = getattr(obj, part)

@@ -73,3 +73,20 @@ def test_the_closed_form_sphere_switch_takes_true_false_or_null():
         assert tasks.get_cfg("a1", **{"sim.analytic_sphere_contacts": value}).sim.analytic_sphere_contacts is value
     with pytest.raises((TypeError, ValueError), match="analytic_sphere_contacts"):
         tasks.get_cfg("a1", **{"sim.analytic_sphere_contacts": "sometimes"})
+    cfg = tasks.get_cfg("a1", **{"sim.analytic_sphere_contacts": True})
+    tasks.registry.apply_overrides(cfg, {"sim.analytic_sphere_contacts": None})  # back to the default over True
+    assert cfg.sim.analytic_sphere_contacts is None
+
+
+def test_overrides_of_none_valued_fields_and_nulls_follow_the_declared_type():
+    """A field that is None now (`sim.njmax: int | None`) takes its declared type, an integral float as an int;
+    null goes only where the type admits None."""
+    import tasks
+
+    assert tasks.get_cfg("a1", **{"sim.njmax": 300.0}).sim.njmax == 300
+    for key, value, message in (("sim.njmax", "abc", "'sim.njmax' expects int or null"),
+                                ("sim.njmax", 3.5, "'sim.njmax' expects int or null"),
+                                ("sim.njmax", True, "'sim.njmax' expects int or null"),
+                                ("sim.nconmax", None, "'sim.nconmax' expects int, got null")):
+        with pytest.raises(TypeError, match=message):
+            tasks.get_cfg("a1", **{key: value})
