@@ -10,6 +10,7 @@ from __future__ import annotations
 import builtins
 import dataclasses
 import difflib
+import types
 import typing
 from collections.abc import Callable
 from typing import Any
@@ -85,8 +86,9 @@ def _coerce_declared(key: str, declared: Any, new: Any) -> Any:
     """An override checked against the field's declared type, where its present value cannot tell (`njmax:
     int | None = None` now None, or a null aimed at any field): null only where the type admits None; otherwise
     the one non-None member of a bool, int, float or str type (other types are taken as given)."""
-    members = [t for t in typing.get_args(declared) if t is not type(None)] if typing.get_args(declared) else [declared]
-    takes_null = type(None) in typing.get_args(declared)
+    union = typing.get_origin(declared) in (typing.Union, types.UnionType)  # not tuple[float]'s arguments
+    members = [t for t in typing.get_args(declared) if t is not type(None)] if union else [declared]
+    takes_null = union and len(members) < len(typing.get_args(declared))
     if new is None:
         if not takes_null and declared in (bool, int, float, str):
             raise TypeError(f"override {key!r} expects {declared.__name__}, got null")
